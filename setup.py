@@ -28,14 +28,14 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
-            'nav200_driver = forklift_nav.nav200_driver:main',
-            'plc_bridge = forklift_nav.plc_bridge:main',
-            'configuration_controller = forklift_nav.configuration_controller:main',
-            'send_goal = forklift_nav.send_goal:main',
-            'plant_simulator = forklift_nav.plant_simulator:main',
-            'bringup = forklift_nav.bringup:main',
-            'bag_record = forklift_nav.bag_record:main',
-            'bag_play = forklift_nav.bag_play:main',
+            'nav200_driver = forklift_nav.nodes.nav200_driver:main',
+            'plc_bridge = forklift_nav.nodes.plc_bridge:main',
+            'configuration_controller = forklift_nav.nodes.configuration_controller:main',
+            'send_goal = forklift_nav.tools.send_goal:main',
+            'plant_simulator = forklift_nav.nodes.plant_simulator:main',
+            'bringup = forklift_nav.tools.bringup:main',
+            'bag_record = forklift_nav.nodes.bag_record:main',
+            'bag_play = forklift_nav.nodes.bag_play:main',
         ],
     },
 )

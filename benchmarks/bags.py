@@ -46,11 +46,11 @@ def write_long_drive(path: Path, minutes: float) -> int:
     import numpy as np
     from rosbags.rosbag2 import StoragePlugin, Writer
 
-    from forklift_nav.bag_io import TYPESTORE
-    from forklift_nav.config import node_params
-    from forklift_nav.geometry import yaw_to_quaternion
-    from forklift_nav.plant import PlantParams, Truck
-    from forklift_nav.supervisor import Supervisor
+    from forklift_nav.bags import TYPESTORE
+    from forklift_nav.core.geometry import yaw_to_quaternion
+    from forklift_nav.core.supervisor import Supervisor
+    from forklift_nav.params.params_file import node_params
+    from forklift_nav.sim.plant import PlantParams, Truck
 
     t = TYPESTORE.types
     params = node_params('configuration_controller')
@@ -106,7 +106,7 @@ def write_long_drive(path: Path, minutes: float) -> int:
 
 def replay_speed(minutes: float, repeats: int = 3) -> dict[str, float]:
     """Pose samples per second of the offline replay (median of `repeats`)."""
-    from forklift_nav.replay import replay
+    from forklift_nav.bags.replay import replay
     with tempfile.TemporaryDirectory() as tmp:
         bag = Path(tmp) / 'drive'
         poses = write_long_drive(bag, minutes)

@@ -15,11 +15,11 @@ import json
 import statistics
 import time
 
-from forklift_nav.controller import Mode
-from forklift_nav.geometry import Pose2D
-from forklift_nav.montecarlo import random_cases, run_batch
-from forklift_nav.plant import PlantParams, Truck
-from forklift_nav.scenario import make_controller, run_scenario
+from forklift_nav.core.controller import Mode
+from forklift_nav.core.geometry import Pose2D
+from forklift_nav.sim.montecarlo import random_cases, run_batch
+from forklift_nav.sim.plant import PlantParams, Truck
+from forklift_nav.sim.scenario import make_controller, run_scenario
 
 
 def controller_step_us(repeats: int = 5) -> float:

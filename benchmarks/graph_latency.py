@@ -27,11 +27,11 @@ import time
 
 from proc_stats import cpu_seconds, percentiles_ms
 
-from forklift_nav.bringup import write_run_params
-from forklift_nav.config import default_params_file
-from forklift_nav.nav200_emulator import Nav200Emulator
-from forklift_nav.plc_emulator import PlcEmulator
-from forklift_nav.plc_protocol import Command
+from forklift_nav.nav200.emulator import Nav200Emulator
+from forklift_nav.params.params_file import default_params_file
+from forklift_nav.plc.emulator import PlcEmulator
+from forklift_nav.plc.protocol import CommandFrame
+from forklift_nav.tools.bringup import write_run_params
 
 BIN = Path(sys.executable).parent
 
@@ -44,7 +44,7 @@ class Frames:
         self._last: float | None = None
         self._lock = threading.Lock()
 
-    def __call__(self, command: Command, t: float) -> None:
+    def __call__(self, command: CommandFrame, t: float) -> None:
         with self._lock:
             if command.delta != self._last:
                 self.changes.append(t)

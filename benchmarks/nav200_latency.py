@@ -179,7 +179,7 @@ def measure_baseline(duration: float, rate: float, warmup: float) -> dict[str, o
 
 
 def measure(duration: float, rate: float, warmup: float) -> dict[str, object]:
-    from forklift_nav.nav200_emulator import Nav200Emulator
+    from forklift_nav.nav200.emulator import Nav200Emulator
 
     driver_exe = shutil.which('nav200_driver', path=str(Path(sys.executable).parent))
     if driver_exe is None:

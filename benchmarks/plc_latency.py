@@ -34,8 +34,8 @@ from rclpy.node import Node
 from rclpy.publisher import Publisher
 from sensor_msgs.msg import JointState
 
-from forklift_nav.plc_emulator import PlcEmulator
-from forklift_nav.plc_protocol import ANGLE_SCALE, Command
+from forklift_nav.plc.emulator import PlcEmulator
+from forklift_nav.plc.protocol import ANGLE_SCALE, CommandFrame
 
 BRIDGE = Path(sys.executable).parent / 'plc_bridge'
 WHEEL_RADIUS = 0.15
@@ -65,7 +65,7 @@ class FrameLog:
         self.times: list[float] = []
         self._lock = threading.Lock()
 
-    def __call__(self, command: Command, t: float) -> None:
+    def __call__(self, command: CommandFrame, t: float) -> None:
         with self._lock:
             self.times.append(t)
             self.first_seen.setdefault(round(command.delta * ANGLE_SCALE), t)

@@ -1,6 +1,6 @@
 # Parameters of every forklift_nav node, in the ROS 2 params-file format
 # (`--ros-args --params-file config/forklift_nav.yaml`). The scenario runner and the tests read
-# the same file through forklift_nav.config, so there is one source of truth.
+# the same file through forklift_nav.params.params_file, so there is one source of truth.
 # SI units and radians throughout. Doubles are written with a decimal point (ROS 2 types them).
 # Sections are keyed `/**/<node>` so that they reach the node in any namespace (a plain `<node>`
 # key only matches the node in the root namespace).

@@ -22,9 +22,9 @@ from typing import Any
 
 import numpy as np
 
-from forklift_nav.montecarlo import random_cases, run_batch
-from forklift_nav.plots import plot_runs
-from forklift_nav.scenario import run_scenario, ScenarioResult
+from forklift_nav.sim.montecarlo import random_cases, run_batch
+from forklift_nav.sim.scenario import run_scenario, ScenarioResult
+from forklift_nav.tools.plots import plot_runs
 
 XY_TOL, YAW_TOL = 0.02, 0.01
 # The paper's simulated truck has no speed or acceleration limit. Our controller still plans the
@@ -176,7 +176,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         '',
         'Starts and goals uniform in a 10 m x 10 m square with any headings, noise and slip on, '
         '60 s each, the real truck\'s limits for every controller (the peers\' laws are '
-        'reimplemented from shared/specs/peers.md and run through the same limiter).',
+        'reimplemented from docs/baselines.md and run through the same limiter).',
         '',
         *mc,
         '',

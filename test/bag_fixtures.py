@@ -39,11 +39,12 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from sensor_msgs.msg import JointState
 import yaml
 
-from forklift_nav.bag_io import INFINITE, TYPESTORE
-from forklift_nav.config import node_params
-from forklift_nav.geometry import quaternion_to_yaw, yaw_to_quaternion
-from forklift_nav.plant import PlantParams, Truck
-from forklift_nav.supervisor import Supervisor
+from forklift_nav.bags import TYPESTORE
+from forklift_nav.bags.qos import INFINITE
+from forklift_nav.core.geometry import quaternion_to_yaw, yaw_to_quaternion
+from forklift_nav.core.supervisor import Supervisor
+from forklift_nav.params.params_file import node_params
+from forklift_nav.sim.plant import PlantParams, Truck
 
 BIN = Path(sys.executable).parent
 NAMESPACE = '/truck1'

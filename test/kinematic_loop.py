@@ -7,17 +7,17 @@ from __future__ import annotations
 from collections.abc import Callable
 import math
 
-from forklift_nav.control_laws import Command, Gains, lyapunov
-from forklift_nav.geometry import Pose2D
-from forklift_nav.navigation import BACKWARD, FORWARD, navigation_variables
-from forklift_nav.plant import Body, PlantParams
+from forklift_nav.core.control_laws import DriveCommand, Gains, lyapunov
+from forklift_nav.core.geometry import Pose2D
+from forklift_nav.core.navigation import BACKWARD, FORWARD, navigation_variables
+from forklift_nav.sim.plant import Body, PlantParams
 
 PLANT = PlantParams.from_config()
 GAINS = Gains(k_v1=0.5, k_v2=5.0, k_v3=0.2, epsilon=0.005, k_bar=0.1, period=0.1,
               k_theta=1.5, phi_max=0.9)
 
 ORIGIN = Pose2D(0.0, 0.0, 0.0)
-Law = Callable[[float, float, float, int], Command]
+Law = Callable[[float, float, float, int], DriveCommand]
 
 
 def start_pose(rho: float, alpha: float, phi: float, direction: int,

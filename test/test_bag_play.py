@@ -28,7 +28,7 @@ from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from forklift_nav.bag_play import main
+from forklift_nav.nodes.bag_play import main
 
 FLOAT_PRECISION = 1e-12
 

@@ -29,8 +29,8 @@ from rosbags.rosbag2 import Reader
 from sensor_msgs.msg import JointState
 import yaml
 
-from forklift_nav.bag_io import _salvage_mcap
-from forklift_nav.bag_record import main
+from forklift_nav.bags.recovery import _salvage_mcap
+from forklift_nav.nodes.bag_record import main
 
 
 @pytest.fixture(scope='module')

@@ -19,9 +19,9 @@ from ros_harness import namespace, NodeProcess, RosTestNode
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from forklift_nav.config import default_params_file, node_params
-from forklift_nav.geometry import Pose2D, yaw_to_quaternion
-from forklift_nav.supervisor import Supervisor
+from forklift_nav.core.geometry import Pose2D, yaw_to_quaternion
+from forklift_nav.core.supervisor import Supervisor
+from forklift_nav.params.params_file import default_params_file, node_params
 
 pytestmark = pytest.mark.dds
 PARAMS = node_params('configuration_controller')

@@ -7,26 +7,26 @@ from kinematic_loop import GAINS, lyapunov_along, PLANT, start_pose
 import numpy as np
 import pytest
 
-from forklift_nav.control_laws import (
+from forklift_nav.core.control_laws import (
     check_gains,
-    Command,
     configuration_law,
+    DriveCommand,
     from_virtual_inputs,
     GainError,
     Gains,
     robust_terms,
     turn_in_place,
 )
-from forklift_nav.geometry import Pose2D, wrap_angle
-from forklift_nav.limits import limit_command, Limits
-from forklift_nav.navigation import (
+from forklift_nav.core.geometry import Pose2D, wrap_angle
+from forklift_nav.core.limits import limit_command, Limits
+from forklift_nav.core.navigation import (
     BACKWARD,
     FORWARD,
     goal_region,
     navigation_variables,
     virtual_angles,
 )
-from forklift_nav.plant import Body
+from forklift_nav.sim.plant import Body
 
 L = PLANT.wheelbase
 RNG = np.random.default_rng(20261214)
@@ -40,7 +40,7 @@ def law(robust: bool = False, gains: Gains = GAINS):
     return command
 
 
-def v_dot(rho, alpha, phi, direction, cmd: Command) -> float:
+def v_dot(rho, alpha, phi, direction, cmd: DriveCommand) -> float:
     """dV/dt of (49) under the kinematics (39)-(41) for a command held at this state."""
     v, delta = cmd
     rho_dot = -v * math.cos(alpha) * math.cos(delta)                              # (39)
@@ -90,7 +90,7 @@ def test_virtual_inputs_give_back_v1_and_v2():
         assert v * math.cos(delta) == pytest.approx(v1, abs=1e-12)
         assert v * math.sin(delta) == pytest.approx(v2, abs=1e-12)
         assert abs(delta) <= 0.5 * math.pi
-    assert from_virtual_inputs(0.0, 1.0, BACKWARD) == Command(-1.0, -0.5 * math.pi)
+    assert from_virtual_inputs(0.0, 1.0, BACKWARD) == DriveCommand(-1.0, -0.5 * math.pi)
 
 
 def test_forward_nominal_law_is_51_52_as_printed():
@@ -129,7 +129,7 @@ def test_v_decreases_along_sampled_trajectories(direction, robust):
 def test_the_printed_sign_of_55_drives_v_up():
     def printed_55(rho, alpha, phi, direction):
         v, delta = configuration_law(rho, alpha, phi, direction, GAINS, L, robust=False)
-        return Command(v, -delta)
+        return DriveCommand(v, -delta)
     for start in [(3.0, 0.3, 0.2), (2.0, -0.5, 0.4)]:
         values = lyapunov_along(printed_55, start_pose(*start, BACKWARD), BACKWARD)
         assert values[-1] > values[0] > 2.0 * min(values)    # approaches, then diverges
@@ -207,7 +207,7 @@ def test_the_robust_law_stays_bounded_with_noise_and_slip():
 
 def test_turning_in_place_decays_the_heading_error_at_k_theta():
     body = Body(PLANT, 0.0, 0.0, 1.0, slip=False)
-    cmd = Command(0.0, 0.0)
+    cmd = DriveCommand(0.0, 0.0)
     for _ in range(10):                      # one second
         cmd = turn_in_place(-body.theta, GAINS.k_theta, L, cmd.delta)
         for _ in range(100):
@@ -222,7 +222,7 @@ def test_turning_in_place_keeps_the_wheel_on_its_side():
     backward = turn_in_place(0.5, 1.0, L, delta_now=1.5)
     assert forward.delta == pytest.approx(-0.5 * math.pi) and forward.v > 0
     assert backward.delta == pytest.approx(0.5 * math.pi) and backward.v < 0
-    assert turn_in_place(0.0, 1.0, L, delta_now=0.3) == Command(0.0, 0.3)
+    assert turn_in_place(0.0, 1.0, L, delta_now=0.3) == DriveCommand(0.0, 0.3)
 
 
 def test_remark_1_as_printed_turns_at_k_v1_over_l_not_k_v1():
@@ -239,7 +239,7 @@ def _time_to_arrive(phi_max: float, phi0: float) -> float:
     """Seconds until rho < 0.1 m from rho = 2 m, alpha = 0, phi = phi0, under the limits."""
     gains = dataclasses.replace(GAINS, phi_max=phi_max)
     body = Body(PLANT, *start_pose(2.0, 0.0, phi0, FORWARD), slip=False)
-    cmd = Command(0.0, 0.0)
+    cmd = DriveCommand(0.0, 0.0)
     for k in range(600):
         nav = navigation_variables(Pose2D(body.x, body.y, body.theta), Pose2D(0.0, 0.0, 0.0))
         if nav.rho < 0.1:

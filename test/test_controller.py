@@ -5,11 +5,11 @@ from kinematic_loop import start_pose
 import numpy as np
 import pytest
 
-from forklift_nav.config import node_params
-from forklift_nav.controller import ConfigurationController, ControllerConfig, Mode
-from forklift_nav.geometry import Pose2D
-from forklift_nav.navigation import BACKWARD, FORWARD
-from forklift_nav.scenario import run_scenario
+from forklift_nav.core.controller import ConfigurationController, ControllerConfig, Mode
+from forklift_nav.core.geometry import Pose2D
+from forklift_nav.core.navigation import BACKWARD, FORWARD
+from forklift_nav.params.params_file import node_params
+from forklift_nav.sim.scenario import run_scenario
 
 PARAMS = node_params('configuration_controller')
 GOAL = Pose2D(0.0, 0.0, 0.0)
@@ -45,7 +45,7 @@ def test_the_direction_comes_from_the_goals_side(start, direction):
 
 
 def test_noise_around_alpha_pi_over_2_does_not_flip_the_direction():
-    """peers.md finding 1: a per-sample rule flips at every sample here; the latch never."""
+    """A per-sample direction rule (the peers') flips at every sample here; the latch never."""
     c = controller()
     c.set_goal(GOAL)
     c.step(start_pose(3.0, 0.3, 0.3, FORWARD))

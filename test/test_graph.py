@@ -15,10 +15,10 @@ import pytest
 from ros_harness import BIN, namespace, RosTestNode
 from std_srvs.srv import SetBool
 
-from forklift_nav.bringup import build_parser, Graph, Observer
-from forklift_nav.config import node_params
-from forklift_nav.geometry import wrap_angle
-from forklift_nav.send_goal import goal_message
+from forklift_nav.core.geometry import wrap_angle
+from forklift_nav.params.params_file import node_params
+from forklift_nav.tools.bringup import build_parser, Graph, Observer
+from forklift_nav.tools.send_goal import goal_message
 
 pytestmark = pytest.mark.dds
 PARAMS = node_params('configuration_controller')

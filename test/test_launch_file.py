@@ -14,7 +14,7 @@ LAUNCH = ROOT / 'launch' / 'forklift.launch.py'
 
 def console_scripts() -> set[str]:
     text = (ROOT / 'setup.py').read_text()
-    return set(re.findall(r"'(\w+) = forklift_nav\.\w+:main'", text))
+    return set(re.findall(r"'(\w+) = forklift_nav\.[\w.]+:main'", text))
 
 
 def test_the_launch_file_parses_and_names_installed_executables():

@@ -4,8 +4,8 @@ import math
 
 import pytest
 
-from forklift_nav.control_laws import Command
-from forklift_nav.limits import limit_command, Limits
+from forklift_nav.core.control_laws import DriveCommand
+from forklift_nav.core.limits import limit_command, Limits
 
 LIMITS = Limits(v_max=1.5, a_max=1.0, delta_max=0.5 * math.pi, delta_rate_max=1.5,
                 steering_error_max=0.35, turn_rate_max=0.6)
@@ -13,28 +13,28 @@ T = 0.1
 
 
 def test_a_fast_command_is_scaled_and_keeps_its_curvature():
-    cmd = limit_command(Command(4.0, 0.4), Command(1.5, 0.4), LIMITS, T)
-    assert cmd == Command(1.5, 0.4)          # curvature -tan(delta)/l unchanged
+    cmd = limit_command(DriveCommand(4.0, 0.4), DriveCommand(1.5, 0.4), LIMITS, T)
+    assert cmd == DriveCommand(1.5, 0.4)          # curvature -tan(delta)/l unchanged
 
 
 def test_acceleration_and_deceleration_are_limited():
-    assert limit_command(Command(1.0, 0.0), Command(0.0, 0.0), LIMITS, T).v == pytest.approx(0.1)
-    assert limit_command(Command(0.0, 0.0), Command(1.0, 0.0), LIMITS, T).v == pytest.approx(0.9)
-    assert limit_command(Command(-1.0, 0.0), Command(0.0, 0.0), LIMITS, T).v == pytest.approx(
-        -0.1)
+    stop, one = DriveCommand(0.0, 0.0), DriveCommand(1.0, 0.0)
+    assert limit_command(one, stop, LIMITS, T).v == pytest.approx(0.1)
+    assert limit_command(stop, one, LIMITS, T).v == pytest.approx(0.9)
+    assert limit_command(DriveCommand(-1.0, 0.0), stop, LIMITS, T).v == pytest.approx(-0.1)
 
 
 def test_the_steering_rate_is_limited_and_the_wheel_waits_for_the_steering():
-    cmd = limit_command(Command(1.0, 1.5), Command(0.0, 0.0), LIMITS, T)
+    cmd = limit_command(DriveCommand(1.0, 1.5), DriveCommand(0.0, 0.0), LIMITS, T)
     assert cmd.delta == pytest.approx(0.15)
     assert cmd.v == 0.0                      # 1.35 rad off: no speed yet
-    near = limit_command(Command(1.0, 0.2), Command(0.5, 0.1), LIMITS, T)
+    near = limit_command(DriveCommand(1.0, 0.2), DriveCommand(0.5, 0.1), LIMITS, T)
     assert near.delta == pytest.approx(0.2)
     assert near.v == pytest.approx(0.6)      # on target: only the acceleration limit
 
 
 def test_speed_falls_smoothly_with_the_steering_error():
-    speeds = [limit_command(Command(1.0, e), Command(1.0, 0.0), Limits(
+    speeds = [limit_command(DriveCommand(1.0, e), DriveCommand(1.0, 0.0), Limits(
         v_max=1.5, a_max=100.0, delta_max=1.5, delta_rate_max=1e-9, steering_error_max=0.35,
         turn_rate_max=0.6), T).v for e in (0.0, 0.1, 0.2, 0.3, 0.35, 0.5)]
     assert speeds[0] == pytest.approx(1.0)
@@ -45,7 +45,7 @@ def test_speed_falls_smoothly_with_the_steering_error():
 def test_the_steering_angle_limit_applies():
     narrow = Limits(v_max=1.5, a_max=1.0, delta_max=0.5, delta_rate_max=100.0,
                     steering_error_max=1.5, turn_rate_max=0.6)
-    assert limit_command(Command(0.5, 1.2), Command(0.5, 0.0), narrow, T).delta == 0.5
+    assert limit_command(DriveCommand(0.5, 1.2), DriveCommand(0.5, 0.0), narrow, T).delta == 0.5
 
 
 @pytest.mark.parametrize('bad', [{'v_max': 0.0}, {'a_max': -1.0}, {'delta_max': 2.0},

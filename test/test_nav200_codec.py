@@ -8,7 +8,7 @@ import random
 import pytest
 
 from forklift_nav import nav200
-from forklift_nav.geometry import Pose2D, wrap_angle
+from forklift_nav.core.geometry import Pose2D, wrap_angle
 from forklift_nav.nav200 import CorruptFrame, Position, ProtocolError, StreamParser, Telegram
 
 HEX = bytes.fromhex

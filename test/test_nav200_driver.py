@@ -32,10 +32,16 @@ from rclpy.qos import qos_profile_sensor_data, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from forklift_nav import nav200
-from forklift_nav.config import node_params
-from forklift_nav.geometry import is_planar_unit_quaternion, Pose2D, quaternion_to_yaw, wrap_angle
-from forklift_nav.nav200_driver import drive_to_body_velocity, LOG_INTERVAL, PARAMETERS
-from forklift_nav.nav200_emulator import Nav200Emulator, SentPosition
+from forklift_nav.core.geometry import (
+    is_planar_unit_quaternion,
+    Pose2D,
+    quaternion_to_yaw,
+    wrap_angle,
+)
+from forklift_nav.nav200.emulator import Nav200Emulator, SentPosition
+from forklift_nav.nav200.session import drive_to_body_velocity, LOG_INTERVAL
+from forklift_nav.nodes.nav200_driver import PARAMETERS
+from forklift_nav.params.params_file import node_params
 
 pytestmark = pytest.mark.dds
 

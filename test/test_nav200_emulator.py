@@ -13,9 +13,9 @@ import pytest
 import serial
 
 from forklift_nav import nav200
-from forklift_nav.geometry import Pose2D, wrap_angle
+from forklift_nav.core.geometry import Pose2D, wrap_angle
 from forklift_nav.nav200 import CorruptFrame, StreamParser, Telegram
-from forklift_nav.nav200_emulator import Nav200Emulator
+from forklift_nav.nav200.emulator import Nav200Emulator
 
 TRUCK = (12.0, -3.5, 0.75)
 

@@ -4,14 +4,14 @@ import math
 import numpy as np
 import pytest
 
-from forklift_nav.geometry import (
+from forklift_nav.core.geometry import (
     is_planar_unit_quaternion,
     Pose2D,
     quaternion_to_yaw,
     wrap_angle,
     yaw_to_quaternion,
 )
-from forklift_nav.navigation import (
+from forklift_nav.core.navigation import (
     BACKWARD,
     FORWARD,
     goal_region,
@@ -72,7 +72,7 @@ def test_virtual_angles_of_the_rear_target_are_zero():
 
 
 def test_node_params_follow_rcl_section_order(tmp_path):
-    from forklift_nav.config import node_params
+    from forklift_nav.params.params_file import node_params
     f = tmp_path / 'p.yaml'
     f.write_text('/**: {ros__parameters: {a: 1, b: 1, c: 1, d: 1}}\n'
                  '/**/n: {ros__parameters: {b: 2, c: 2, d: 2}}\n'

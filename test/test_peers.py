@@ -3,9 +3,9 @@ import math
 
 import pytest
 
-from forklift_nav.geometry import Pose2D
-from forklift_nav.navigation import BACKWARD
-from forklift_nav.scenario import make_controller, run_scenario
+from forklift_nav.core.geometry import Pose2D
+from forklift_nav.core.navigation import BACKWARD
+from forklift_nav.sim.scenario import make_controller, run_scenario
 
 
 @pytest.mark.parametrize('law', ['graceful', 'astolfi'])

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from forklift_nav.plant import Actuators, Body, PlantParams, stribeck_friction, Truck
+from forklift_nav.sim.plant import Actuators, Body, PlantParams, stribeck_friction, Truck
 
 P = PlantParams.from_config()
 

@@ -6,8 +6,8 @@ import time
 import pytest
 from ros_harness import namespace, NodeProcess, RosTestNode
 
-from forklift_nav.bringup import Observer
-from forklift_nav.config import default_params_file, node_params
+from forklift_nav.params.params_file import default_params_file, node_params
+from forklift_nav.tools.bringup import Observer
 
 pytestmark = pytest.mark.dds
 

@@ -25,10 +25,10 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from sensor_msgs.msg import JointState
 
-from forklift_nav.config import node_params
-from forklift_nav.plc_bridge import DEFAULTS
-from forklift_nav.plc_emulator import PlcEmulator, PlcState
-from forklift_nav.plc_protocol import Command, COMMAND_PERIOD, WATCHDOG_TIMEOUT
+from forklift_nav.nodes.plc_bridge import DEFAULTS
+from forklift_nav.params.params_file import node_params
+from forklift_nav.plc.emulator import PlcEmulator, PlcState
+from forklift_nav.plc.protocol import COMMAND_PERIOD, CommandFrame, WATCHDOG_TIMEOUT
 
 BRIDGE = Path(sys.executable).parent / 'plc_bridge'
 R = DEFAULTS['truck.wheel_radius']
@@ -47,7 +47,7 @@ class Rig:
     """Emulated PLC + bridge process + test node; `close()` releases all of them."""
 
     def __init__(self, tmp_path: Path, tag: str, port_present: bool = True) -> None:
-        self.frames: list[tuple[float, Command]] = []
+        self.frames: list[tuple[float, CommandFrame]] = []
         self._frames_lock = threading.Lock()
         self.plc = PlcEmulator(link_path=str(tmp_path / f'plc_{tag}'),
                                on_command=self._record).start()
@@ -78,11 +78,11 @@ class Rig:
         self.spin_until(lambda: self.pub.get_subscription_count() > 0
                         and (self.frames or not port_present), 'the bridge to start')
 
-    def _record(self, command: Command, t: float) -> None:
+    def _record(self, command: CommandFrame, t: float) -> None:
         with self._frames_lock:
             self.frames.append((t, command))
 
-    def frames_since(self, t0: float) -> list[tuple[float, Command]]:
+    def frames_since(self, t0: float) -> list[tuple[float, CommandFrame]]:
         with self._frames_lock:
             return [(t, c) for t, c in self.frames if t >= t0]
 

@@ -16,10 +16,10 @@ import time
 import pytest
 import serial
 
-from forklift_nav.plc_emulator import PlcEmulator, PlcState
-from forklift_nav.plc_protocol import (
-    Command,
+from forklift_nav.plc.emulator import PlcEmulator, PlcState
+from forklift_nav.plc.protocol import (
     COMMAND_PERIOD,
+    CommandFrame,
     decode_feedback,
     encode_command,
     Fault,
@@ -47,8 +47,8 @@ class Pc:
         self.command: tuple[float, float, bool] | None = None   # repeated at the fixed rate
 
     def send(self, v: float, delta: float, enable: bool, *, reserved: int = 0,
-             corrupt: bool = False) -> Command:
-        cmd = Command(self.seq, v, delta, enable, reserved)
+             corrupt: bool = False) -> CommandFrame:
+        cmd = CommandFrame(self.seq, v, delta, enable, reserved)
         self.seq = (self.seq + 1) & 0xFF
         raw = encode_command(cmd)
         if corrupt:
@@ -189,7 +189,7 @@ def test_out_of_range_command_is_refused_not_clipped(plc: PlcEmulator, pc: Pc, b
     drive(pc, 0.5, 0.2)
     good_seq = (pc.seq - 1) & 0xFF
     fields = {'v': 0.5, 'delta': 0.2, **bad}
-    refused = Command(0, fields['v'], fields['delta'], True, fields.get('reserved', 0))
+    refused = CommandFrame(0, fields['v'], fields['delta'], True, fields.get('reserved', 0))
     pc.command = None
     peak = 0.0
     deadline = time.monotonic() + TIMEOUT

@@ -7,9 +7,9 @@ import re
 
 import pytest
 
-from forklift_nav.plc_protocol import (
-    Command,
-    CountUnwrapper,
+from forklift_nav.plc.commander import CountUnwrapper, Hold, PcCommander
+from forklift_nav.plc.protocol import (
+    CommandFrame,
     crc16_modbus,
     decode_command,
     decode_feedback,
@@ -20,11 +20,9 @@ from forklift_nav.plc_protocol import (
     Fault,
     Feedback,
     FrameParser,
-    Hold,
     MIN_COMMAND_GAP,
-    PcCommander,
     Reject,
-    Status,
+    StatusBits,
     TYPE_COMMAND,
     TYPE_FEEDBACK,
 )
@@ -35,23 +33,23 @@ DOC = Path(__file__).resolve().parent.parent / 'docs' / 'plc-protocol.md'
 # reference, so the codec must reproduce it (and test_vectors_are_in_the_document checks the
 # copy).
 COMMAND_VECTORS = [
-    (Command(0, 0.0, 0.0, False), 'A5 05 01 00 00 00 00 00 00 1D 58'),
-    (Command(1, 1.0, 0.5, True), 'A5 05 01 01 E8 03 88 13 01 30 00'),
-    (Command(255, -1.5, -1.5708, True), 'A5 05 01 FF 24 FA A4 C2 01 98 CB'),
-    (Command(42, 0.165, 0.0165, True), 'A5 05 01 2A A5 00 A5 00 01 87 68'),
+    (CommandFrame(0, 0.0, 0.0, False), 'A5 05 01 00 00 00 00 00 00 1D 58'),
+    (CommandFrame(1, 1.0, 0.5, True), 'A5 05 01 01 E8 03 88 13 01 30 00'),
+    (CommandFrame(255, -1.5, -1.5708, True), 'A5 05 01 FF 24 FA A4 C2 01 98 CB'),
+    (CommandFrame(42, 0.165, 0.0165, True), 'A5 05 01 2A A5 00 A5 00 01 87 68'),
 ]
 FEEDBACK_VECTORS = [
-    (Feedback(7, 1, Status.ENABLED, Fault.NONE, Reject.NONE, 0.998, 0.4999, 0.012, 123456,
+    (Feedback(7, 1, StatusBits.ENABLED, Fault.NONE, Reject.NONE, 0.998, 0.4999, 0.012, 123456,
               5214, 0),
      'A5 14 81 07 01 01 00 00 E6 03 87 13 0C 00 40 E2 01 00 5E 14 00 00 00 00 71 DD'),
-    (Feedback(200, 255, Status.FAULT | Status.WATCHDOG, Fault.WATCHDOG, Reject.NONE, 0.0,
+    (Feedback(200, 255, StatusBits.FAULT | StatusBits.WATCHDOG, Fault.WATCHDOG, Reject.NONE, 0.0,
               -1.5708, 0.0, -2, -16384, 3),
      'A5 14 81 C8 FF 18 01 00 00 00 A4 C2 00 00 FE FF FF FF 00 C0 FF FF 03 00 E1 43'),
-    (Feedback(8, 1, Status.ENABLED, Fault.NONE, Reject.SPEED, -0.25, 0.0, -1.5, 2 ** 31 - 1,
+    (Feedback(8, 1, StatusBits.ENABLED, Fault.NONE, Reject.SPEED, -0.25, 0.0, -1.5, 2 ** 31 - 1,
               0, 65535),
      'A5 14 81 08 01 01 00 01 06 FF 00 00 24 FA FF FF FF 7F 00 00 00 00 FF FF 0A A1'),
-    (Feedback(9, 3, Status.ESTOP | Status.FAULT, Fault.ESTOP, Reject.NONE, 0.0, 0.0, 0.0, 0, 0,
-              0),
+    (Feedback(9, 3, StatusBits.ESTOP | StatusBits.FAULT, Fault.ESTOP, Reject.NONE, 0.0, 0.0,
+              0.0, 0, 0, 0),
      'A5 14 81 09 03 0A 03 00 00 00 00 00 00 00 00 00 00 00 00 00 00 00 00 00 BA 5E'),
 ]
 
@@ -92,7 +90,7 @@ def test_crc_matches_reference_on_random_data() -> None:
 # -- the document's vectors -----------------------------------------------------------------
 
 @pytest.mark.parametrize(('command', 'wire'), COMMAND_VECTORS)
-def test_command_vectors(command: Command, wire: str) -> None:
+def test_command_vectors(command: CommandFrame, wire: str) -> None:
     raw = bytes.fromhex(wire)
     assert encode_command(command) == raw
     assert crc16_modbus_reference(raw[:-2]) == int.from_bytes(raw[-2:], 'little')
@@ -122,7 +120,7 @@ def test_vectors_are_in_the_document() -> None:
 def test_round_trips_of_random_values() -> None:
     rng = random.Random(7)
     for _ in range(500):
-        cmd = Command(rng.randrange(256), rng.uniform(-32.7, 32.7), rng.uniform(-3.27, 3.27),
+        cmd = CommandFrame(rng.randrange(256), rng.uniform(-32.7, 32.7), rng.uniform(-3.27, 3.27),
                       rng.random() < 0.5)
         (frame,) = FrameParser([TYPE_COMMAND]).feed(encode_command(cmd))
         back = decode_command(frame)
@@ -147,11 +145,12 @@ def test_round_trips_of_random_values() -> None:
 
 
 @pytest.mark.parametrize('command', [
-    Command(0, math.nan, 0.0, True), Command(0, 0.0, math.inf, True),
-    Command(0, 32.768, 0.0, True), Command(0, 0.0, -3.2769, True),
-    Command(256, 0.0, 0.0, True), Command(-1, 0.0, 0.0, True),
-    Command(0, 0.0, 0.0, True, reserved=0x01), Command(0, 0.0, 0.0, True, reserved=0x100)])
-def test_out_of_range_command_is_not_encoded(command: Command) -> None:
+    CommandFrame(0, math.nan, 0.0, True), CommandFrame(0, 0.0, math.inf, True),
+    CommandFrame(0, 32.768, 0.0, True), CommandFrame(0, 0.0, -3.2769, True),
+    CommandFrame(256, 0.0, 0.0, True), CommandFrame(-1, 0.0, 0.0, True),
+    CommandFrame(0, 0.0, 0.0, True, reserved=0x01),
+    CommandFrame(0, 0.0, 0.0, True, reserved=0x100)])
+def test_out_of_range_command_is_not_encoded(command: CommandFrame) -> None:
     with pytest.raises(EncodeError):
         encode_command(command)
 
@@ -167,10 +166,10 @@ def test_out_of_range_feedback_is_not_encoded(change: dict) -> None:
 
 # -- the stream parser ----------------------------------------------------------------------
 
-def _commands(n: int, seed: int = 1) -> list[Command]:
+def _commands(n: int, seed: int = 1) -> list[CommandFrame]:
     rng = random.Random(seed)
-    return [Command(i % 256, round(rng.uniform(-1.5, 1.5), 3), round(rng.uniform(-1.5, 1.5), 4),
-                    bool(i % 2)) for i in range(n)]
+    return [CommandFrame(i % 256, round(rng.uniform(-1.5, 1.5), 3),
+                         round(rng.uniform(-1.5, 1.5), 4), bool(i % 2)) for i in range(n)]
 
 
 def test_garbage_alone_gives_no_frames() -> None:
@@ -209,8 +208,8 @@ def test_split_reads_byte_by_byte_and_random_chunks() -> None:
 
 def test_start_bytes_and_headers_inside_payloads() -> None:
     # v = 0xA5 mm/s and delta = 0x05A5 units put SOF and a whole command header into payloads.
-    tricky = [Command(0xA5, 0.165, 0.0165, True), Command(0x05, 0.165, 0.1445, True),
-              Command(0xA5, -0.001, 0.0, True)]
+    tricky = [CommandFrame(0xA5, 0.165, 0.0165, True), CommandFrame(0x05, 0.165, 0.1445, True),
+              CommandFrame(0xA5, -0.001, 0.0, True)]
     stream = b''.join(encode_command(c) for c in tricky)
     assert stream.count(0xA5) > 3
     parser = FrameParser([TYPE_COMMAND])
@@ -231,7 +230,7 @@ def test_bad_crc_costs_only_that_frame() -> None:
 def test_corrupt_frame_with_a_header_in_its_payload() -> None:
     # After the CRC error the search restarts inside the payload, finds the false header
     # A5 05 01 there, fails its CRC too, and still gets the next real frame.
-    inner = bytearray(encode_command(Command(0x05, 0.165, 0.1445, True)))
+    inner = bytearray(encode_command(CommandFrame(0x05, 0.165, 0.1445, True)))
     inner[-1] ^= 0x01
     good = COMMAND_VECTORS[1][0]
     parser = FrameParser([TYPE_COMMAND])
@@ -262,7 +261,7 @@ def test_other_direction_and_unknown_types_are_skipped() -> None:
 
 # -- PC-side rules (docs section 6) --------------------------------------------------------
 
-def _feedback(status: int = Status.ENABLED, fault: int = Fault.NONE) -> Feedback:
+def _feedback(status: int = StatusBits.ENABLED, fault: int = Fault.NONE) -> Feedback:
     return Feedback(0, 0, int(status), int(fault), 0, 0.0, 0.0, 0.0, 0, 0, 0)
 
 
@@ -308,24 +307,24 @@ def test_pc_sends_zero_speed_keeping_the_angle_when_stale() -> None:
 def test_pc_rearms_after_a_link_trip() -> None:
     pc = PcCommander()
     pc.submit(0.5, 0.0, 0.0)
-    pc.observe(_feedback(Status.FAULT | Status.WATCHDOG, Fault.WATCHDOG))
+    pc.observe(_feedback(StatusBits.FAULT | StatusBits.WATCHDOG, Fault.WATCHDOG))
     assert pc.hold is Hold.LINK_TRIP
     assert pc.next_command(0.01).enable is False
-    pc.observe(_feedback(Status(0)))                           # the PLC cleared its latch
+    pc.observe(_feedback(StatusBits(0)))                           # the PLC cleared its latch
     assert pc.hold is Hold.NONE
     assert pc.next_command(0.02).enable is True
 
 
-@pytest.mark.parametrize('stop', [_feedback(Status.ESTOP | Status.FAULT, Fault.ESTOP),
-                                  _feedback(Status.MANUAL),
-                                  _feedback(Status.FAULT, Fault.DRIVE)])
+@pytest.mark.parametrize('stop', [_feedback(StatusBits.ESTOP | StatusBits.FAULT, Fault.ESTOP),
+                                  _feedback(StatusBits.MANUAL),
+                                  _feedback(StatusBits.FAULT, Fault.DRIVE)])
 def test_pc_needs_a_zero_speed_set_point_after_a_stop(stop: Feedback) -> None:
     pc = PcCommander()
     pc.submit(0.5, 0.1, 0.0)
     pc.observe(stop)
     assert pc.hold is Hold.STOP
     pc.submit(0.5, 0.1, 0.01)
-    pc.observe(_feedback(Status(0)))
+    pc.observe(_feedback(StatusBits(0)))
     assert pc.hold is Hold.AWAIT_ZERO
     assert pc.next_command(0.02).enable is False
     pc.submit(0.4, 0.1, 0.03)                                  # still moving: no restart

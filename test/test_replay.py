@@ -15,15 +15,10 @@ import pytest
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 
-from forklift_nav.bag_io import BagError, TYPESTORE
-from forklift_nav.replay import (
-    decode_joint_state,
-    decode_pose,
-    load_params,
-    main,
-    replay,
-    summary,
-)
+from forklift_nav.bags import BagError, TYPESTORE
+from forklift_nav.bags.cdr import decode_joint_state, decode_pose
+from forklift_nav.bags.replay import load_params, replay, summary
+from forklift_nav.tools.replay_cli import main
 
 FLOAT_PRECISION = 1e-12
 

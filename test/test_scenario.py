@@ -6,7 +6,8 @@ import sys
 
 import pytest
 
-from forklift_nav.scenario import main, run_scenario
+from forklift_nav.sim.scenario import run_scenario
+from forklift_nav.tools.scenario_cli import main
 
 KEYS = {'final_pose', 'reached', 'time_to_goal', 'path_length', 'direction_switches'}
 

@@ -1,0 +1,244 @@
+"""`recover`: a bag whose recorder died, rebuilt from every complete message on disk.
+
+It writes a `metadata.yaml` and, for MCAP, the index and footer; the storage file is replaced
+only once the rebuilt one is complete.
+"""
+from __future__ import annotations
+
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass
+import os
+from pathlib import Path
+import shutil
+import sqlite3
+import struct
+
+from rosbags.interfaces import (
+    Connection,
+    Qos,
+)
+from rosbags.rosbag2 import Writer
+from rosbags.rosbag2.metadata import parse_qos
+from rosbags.rosbag2.storage_mcap import decompress
+
+from forklift_nav.bags.reader import (
+    BagError,
+    first_line,
+    known_type,
+    storage_files,
+    STORAGES,
+    SUFFIXES,
+    TYPESTORE,
+)
+
+Messages = Iterable[tuple[int, int, bytes]]   # (topic key, timestamp [ns], data)
+_U16, _U32, _U64 = struct.Struct('<H'), struct.Struct('<I'), struct.Struct('<Q')
+
+
+@dataclass
+class _Salvaged:
+    """One topic found in a storage file, with what the writer needs to add it again."""
+
+    name: str
+    msgtype: str
+    serialization_format: str
+    offered: list[Qos]
+    msgdef: str = ''
+    rihs01: str = ''
+
+
+@dataclass
+class Recovered:
+    """What `recover` put back together."""
+
+    path: Path
+    storage: str
+    messages: dict[str, int]     # topic -> messages
+    skipped: list[str]           # topics whose type could not be written
+
+
+def recover(path: Path | str) -> Recovered:
+    """Rebuild a bag whose recorder died: every complete message on disk, a new index and
+    `metadata.yaml`. The storage file is replaced only once the rebuilt one is complete."""
+    path = Path(path)
+    if not path.is_dir():
+        raise BagError(f'{path}: no such bag directory')
+    if (path / 'metadata.yaml').exists():
+        raise BagError(f'{path} has a metadata.yaml: it was closed, nothing to recover')
+    files = storage_files(path)
+    if len(files) != 1:
+        raise BagError(f'{path}: expected one .mcap or .db3 file, found {len(files)}')
+    source = files[0]
+    storage = SUFFIXES[source.suffix]
+    try:
+        topics, messages = (_salvage_mcap(source) if storage == 'mcap'
+                            else _salvage_sqlite(source))
+    except BagError:
+        raise
+    except Exception as exc:   # whatever a damaged file makes the parsers raise
+        raise BagError(f'cannot read {source}: {first_line(exc)}') from None
+    work = path.parent / f'.{path.name}.recovering'
+    shutil.rmtree(work, ignore_errors=True)
+    target = work / path.name
+    counts: dict[str, int] = {}
+    skipped: list[str] = []
+    try:
+        with Writer(target, version=9, storage_plugin=STORAGES[storage]) as writer:
+            connections = {}
+            for key, topic in topics.items():
+                connection = _add_salvaged(writer, topic)
+                if connection is None:
+                    skipped.append(topic.name)
+                    continue
+                connections[key] = connection
+                counts[topic.name] = 0
+            for key, timestamp, data in messages:
+                if key in connections:
+                    writer.write(connections[key], timestamp, data)
+                    counts[topics[key].name] += 1
+    except Exception as exc:   # the original stays untouched
+        shutil.rmtree(work, ignore_errors=True)
+        raise BagError(f'cannot rebuild {path}: {first_line(exc)}') from None
+    rebuilt = next(target.glob(f'*{source.suffix}'))
+    for leftover in (source.with_name(source.name + '-wal'),
+                     source.with_name(source.name + '-shm')):
+        leftover.unlink(missing_ok=True)     # must not be applied to the rebuilt database
+    os.replace(rebuilt, path / rebuilt.name)
+    if rebuilt.name != source.name:
+        source.unlink()
+    os.replace(target / 'metadata.yaml', path / 'metadata.yaml')   # last: the bag is complete
+    shutil.rmtree(work, ignore_errors=True)
+    return Recovered(path, storage, counts, skipped)
+
+
+def _add_salvaged(writer: Writer, topic: _Salvaged) -> Connection | None:
+    common = {'serialization_format': topic.serialization_format,
+              'offered_qos_profiles': topic.offered}
+    if topic.msgdef and topic.rihs01:
+        return writer.add_connection(topic.name, topic.msgtype, msgdef=topic.msgdef,
+                                     rihs01=topic.rihs01, **common)
+    if known_type(topic.msgtype):
+        return writer.add_connection(topic.name, topic.msgtype, typestore=TYPESTORE, **common)
+    return None
+
+
+def _salvage_sqlite(db: Path) -> tuple[dict[int, _Salvaged], Messages]:
+    """Topics and messages of a .db3 as far as they were committed."""
+    conn = sqlite3.connect(db)   # read-write, so that the WAL the writer left is applied
+    try:
+        columns = {row[1] for row in conn.execute('PRAGMA table_info(topics)')}
+        if not columns:
+            raise BagError(f'{db} is not a rosbag2 database (no topics table)')
+        hashes = 'type_description_hash' in columns
+        definitions: dict[str, tuple[str, str]] = {}
+        if conn.execute("SELECT name FROM sqlite_master WHERE name='message_definitions'"
+                        ).fetchone():
+            definitions = {row[0]: (row[1], row[2]) for row in conn.execute(
+                'SELECT topic_type, encoded_message_definition, type_description_hash '
+                'FROM message_definitions')}
+        topics = {}
+        query = ('SELECT id, name, type, serialization_format, offered_qos_profiles'
+                 + (', type_description_hash' if hashes else '') + ' FROM topics')
+        for row in conn.execute(query):
+            msgdef, rihs01 = definitions.get(row[2], ('', ''))
+            topics[row[0]] = _Salvaged(row[1], row[2], row[3], parse_qos(row[4] or ''),
+                                       msgdef, (row[5] if hashes else '') or rihs01)
+        messages = conn.execute(
+            'SELECT topic_id, timestamp, data FROM messages ORDER BY timestamp, id').fetchall()
+    finally:
+        conn.close()
+    return topics, messages
+
+
+MCAP_MAGIC = b'\x89MCAP0\r\n'
+
+
+def _records(data: memoryview, pos: int, end: int) -> Iterator[tuple[int, memoryview]]:
+    """(opcode, body) of the MCAP records in data[pos:end], up to the first incomplete one."""
+    while pos + 9 <= end:
+        op = data[pos]
+        (length,) = _U64.unpack_from(data, pos + 1)
+        if op == 0 or pos + 9 + length > end:
+            return                 # cut off by the kill (or zero-filled by the file system)
+        yield op, data[pos + 9:pos + 9 + length]
+        pos += 9 + length
+
+
+class _Cursor:
+    """Reads the MCAP primitive types from a record body."""
+
+    def __init__(self, body: memoryview) -> None:
+        self.body, self.pos = body, 0
+
+    def take(self, unpacker: struct.Struct) -> int:
+        (value,) = unpacker.unpack_from(self.body, self.pos)
+        self.pos += unpacker.size
+        return value
+
+    def raw(self, size: int) -> bytes:
+        value = bytes(self.body[self.pos:self.pos + size])
+        if len(value) != size:
+            raise struct.error('record ends early')
+        self.pos += size
+        return value
+
+    def string(self) -> str:
+        return self.raw(self.take(_U32)).decode()
+
+    def string_map(self) -> dict[str, str]:
+        end = self.take(_U32) + self.pos
+        items = {}
+        while self.pos < end:
+            key = self.string()
+            items[key] = self.string()
+        return items
+
+
+def _salvage_mcap(path: Path) -> tuple[dict[int, _Salvaged], Messages]:
+    """Topics and messages of an MCAP file, as far as its records are complete."""
+    data = memoryview(path.read_bytes())
+    if bytes(data[:8]) != MCAP_MAGIC:
+        raise BagError(f'{path} is not an MCAP file')
+    schemas: dict[int, tuple[str, str]] = {}
+    topics: dict[int, _Salvaged] = {}
+    messages: list[tuple[int, int, bytes]] = []
+
+    def take(op: int, body: memoryview) -> bool:
+        """Keep one record; False where the file stops making sense."""
+        cursor = _Cursor(body)
+        if op == 0x03:      # schema
+            schema_id = cursor.take(_U16)
+            name, _encoding = cursor.string(), cursor.string()
+            schemas[schema_id] = (name, cursor.raw(cursor.take(_U32)).decode())
+        elif op == 0x04:    # channel
+            channel_id, schema_id = cursor.take(_U16), cursor.take(_U16)
+            topic, encoding, meta = cursor.string(), cursor.string(), cursor.string_map()
+            if schema_id in schemas:
+                msgtype, msgdef = schemas[schema_id]
+                topics[channel_id] = _Salvaged(
+                    topic, msgtype, encoding, parse_qos(meta.get('offered_qos_profiles', '')),
+                    msgdef, meta.get('topic_type_hash', ''))
+        elif op == 0x05:    # message
+            channel_id, _sequence = cursor.take(_U16), cursor.take(_U32)
+            log_time = cursor.take(_U64)
+            messages.append((channel_id, log_time, bytes(body[22:])))
+        elif op == 0x06:    # chunk: the records inside, if it decompresses whole
+            cursor.take(_U64), cursor.take(_U64)
+            size, crc = cursor.take(_U64), cursor.take(_U32)
+            compression = cursor.string()
+            try:
+                inner = decompress(cursor.raw(cursor.take(_U64)), compression, size, crc)
+            except Exception:   # a chunk cut off mid-write
+                return False
+            view = memoryview(inner)
+            return all(take(o, b) for o, b in _records(view, 0, len(view)))
+        return op != 0x02     # footer: the end
+    for op, body in _records(data, 8, len(data)):
+        try:
+            if not take(op, body):
+                break
+        except (struct.error, UnicodeDecodeError):
+            break
+    return topics, messages
+
+

@@ -1,0 +1,55 @@
+"""What the truck can do: speed, acceleration, steering angle and steering rate limits.
+
+The law asks for a velocity of O_b, (v1, v2) = (v cos delta, v sin delta). A steering wheel that
+cannot turn instantly points elsewhere for a while; the truck then drives slower the further
+the wheel is from where the law wants it, and not at all beyond `steering_error_max`, so it
+never follows a curvature the law did not ask for (turning in place starts only once the wheel
+is across). Speed limits scale v and leave delta, hence the curvature -tan(delta)/l of the
+path, as it is: v and delta are never clipped independently of each other.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+
+from forklift_nav.core.control_laws import DriveCommand
+
+
+@dataclass(frozen=True)
+class Limits:
+    """|v| <= v_max [m/s], |dv/dt| <= a_max [m/s^2], |delta| <= delta_max [rad],
+    |d delta/dt| <= delta_rate_max [rad/s], no speed at a steering error of
+    steering_error_max [rad], |dtheta/dt| <= turn_rate_max [rad/s] when turning in place."""
+
+    v_max: float
+    a_max: float
+    delta_max: float
+    delta_rate_max: float
+    steering_error_max: float
+    turn_rate_max: float
+
+    def __post_init__(self) -> None:
+        for name in ('v_max', 'a_max', 'delta_max', 'delta_rate_max', 'steering_error_max',
+                     'turn_rate_max'):
+            value = getattr(self, name)
+            if not (value > 0.0 and math.isfinite(value)):
+                raise ValueError(f'limit {name} must be a positive finite number, got {value}')
+        if self.delta_max > 0.5 * math.pi + 1e-3:
+            raise ValueError(f'delta_max {self.delta_max} exceeds pi/2: the laws never need it')
+
+
+def limit_command(wanted: DriveCommand, previous: DriveCommand, limits: Limits,
+                  period: float) -> DriveCommand:
+    """The command nearest to `wanted` that the truck can follow one period after `previous`."""
+    # Steering: angle limit, then rate limit from where the wheel was commanded last.
+    delta_goal = min(max(wanted.delta, -limits.delta_max), limits.delta_max)
+    step = limits.delta_rate_max * period
+    delta = previous.delta + min(max(delta_goal - previous.delta, -step), step)
+    # Speed: scheduled on the steering error, then the speed limit, then the acceleration
+    # limit; each only scales v.
+    cos_max = math.cos(limits.steering_error_max)
+    v = wanted.v * max(0.0, (math.cos(wanted.delta - delta) - cos_max) / (1.0 - cos_max))
+    v = min(max(v, -limits.v_max), limits.v_max)
+    dv = limits.a_max * period
+    v = previous.v + min(max(v - previous.v, -dv), dv)
+    return DriveCommand(v, delta)

@@ -1,0 +1,1 @@
+"""One module per node executable: parameters, topics and ports wired to a plain class."""

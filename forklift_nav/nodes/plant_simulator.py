@@ -1,0 +1,255 @@
+"""`plant_simulator`: the truck of Section 5.1 standing in for the hardware.
+
+Two modes (parameter `mode`):
+- `hardware` (default): the simulated truck behind two pseudo-terminals, a NAV200 emulator and
+  a PLC emulator, so the real `nav200_driver` and `plc_bridge` run against it unchanged. Their
+  ports are the stable symlinks `nav200_link` and `plc_link` (announced in the log). The PLC
+  emulator runs the 100 Hz inner loop and moves the truck body in lock-step with it; the NAV200
+  emulator reports the body's pose with the bounded uniform noise of Section 5.1. Real time.
+- `direct`: no serial links; the simulator itself publishes `pose` (as the driver would) and
+  takes `drive_command` (as the bridge would, with its command timeout), publishes
+  `drive_feedback`, and publishes `/clock`, `time_scale` times faster than real time, for nodes
+  run with `use_sim_time:=true`.
+Both publish the true pose of O_b on `sim/true_pose` for evaluation. In hardware mode the
+services `~/nav200_connected` and `~/plc_connected` (std_srvs/SetBool) pull and plug back the
+emulated serial cables, for fault drills.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+import threading
+import time
+
+from geometry_msgs.msg import PoseStamped
+import numpy as np
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.node import Node
+from rclpy.qos import qos_profile_system_default, QoSProfile
+from rclpy.time import Time
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_srvs.srv import SetBool
+
+from forklift_nav.core.geometry import Pose2D, yaw_to_quaternion
+from forklift_nav.core.health import HealthReport, OK
+from forklift_nav.nav200.emulator import Nav200Emulator
+from forklift_nav.plc.emulator import PlcEmulator
+from forklift_nav.ros import diagnostics
+from forklift_nav.ros.node_main import run_node
+from forklift_nav.sim.plant import Actuators, Body, PlantParams
+
+PARAMETERS: dict[str, tuple[object, str]] = {
+    'mode': ('hardware', 'hardware: NAV200 and PLC emulators on ptys; direct: topics + /clock'),
+    'start.x': (0.0, 'start pose of O_b [m]'),
+    'start.y': (0.0, 'start pose of O_b [m]'),
+    'start.theta': (0.0, 'start heading [rad]'),
+    'noise': (True, 'bounded uniform pose noise of Section 5.1 on the NAV200 readings'),
+    'slip': (True, 'slip angle -0.1 sgn(dtheta/dt) at O_b'),
+    'seed': (0, 'seed of the pose noise'),
+    'nav200_link': ('/tmp/forklift_nav/nav200', 'stable path of the NAV200 pty (hardware)'),
+    'plc_link': ('/tmp/forklift_nav/plc', 'stable path of the PLC pty (hardware)'),
+    'mount_x': (0.0, 'NAV200 head x from O_b [m], as the driver is told'),
+    'mount_y': (0.0, 'NAV200 head y from O_b [m]'),
+    'mount_yaw': (0.0, 'NAV200 head yaw [rad]'),
+    'true_pose_rate': (20.0, 'rate of sim/true_pose [Hz]'),
+    'time_scale': (1.0, 'direct mode: simulated seconds per wall second'),
+    'pose_rate': (10.0, 'direct mode: rate of pose [Hz]'),
+    'command_timeout': (0.3, 'direct mode: drive_command older than this: zero speed [s]'),
+    'truck.wheel_radius': (0.15, 'r_r [m]: drive_command velocity is v_d / r_r'),
+    'traction_joint': ('traction_joint', 'joint name of the drive wheel'),
+    'steering_joint': ('steering_joint', 'joint name of the steering'),
+}
+
+
+class PlantSimulator(Node):
+    """The truck body and actuators, wired to emulators (hardware) or topics (direct)."""
+
+    def __init__(self) -> None:
+        super().__init__('plant_simulator')
+        for name, (default, text) in PARAMETERS.items():
+            self.declare_parameter(name, default, ParameterDescriptor(
+                description=text, read_only=True))
+        p = {name: self.get_parameter(name).value for name in PARAMETERS}
+        if p['mode'] not in ('hardware', 'direct'):
+            raise ValueError(f"mode must be 'hardware' or 'direct', not {p['mode']!r}")
+        self.p = p
+        self.plant = PlantParams.from_config()
+        self.actuators = Actuators(self.plant)
+        self.body = Body(self.plant, float(p['start.x']), float(p['start.y']),
+                         float(p['start.theta']), slip=bool(p['slip']))
+        self._lock = threading.Lock()
+        self._rng = np.random.default_rng(int(p['seed']))
+        self._true_pub = self.create_publisher(PoseStamped, 'sim/true_pose',
+                                               qos_profile_system_default)
+        self.nav200: Nav200Emulator | None = None
+        self.plc: PlcEmulator | None = None
+        if p['mode'] == 'hardware':
+            self._start_hardware()
+        else:
+            self._start_direct()
+        self.create_timer(1.0 / p['true_pose_rate'], self._publish_true_pose)
+        self._diagnostics = diagnostics.DiagnosticsPublisher(self, self._report)
+
+    # --- hardware mode -----------------------------------------------------------------
+
+    def _start_hardware(self) -> None:
+        p = self.p
+        for link in (p['nav200_link'], p['plc_link']):
+            Path(link).parent.mkdir(parents=True, exist_ok=True)
+        self.plc = PlcEmulator(self.actuators, link_path=p['plc_link'],
+                               on_step=self._advance).start()
+        self.nav200 = Nav200Emulator(self.measure, link_path=p['nav200_link'],
+                                     mount=(p['mount_x'], p['mount_y'], p['mount_yaw']),
+                                     seed=int(p['seed'])).start()
+        self.create_service(SetBool, '~/nav200_connected', self._on_nav200_cable)
+        self.create_service(SetBool, '~/plc_connected', self._on_plc_cable)
+        self.get_logger().info(
+            f"truck at ({p['start.x']}, {p['start.y']}, {p['start.theta']}); "
+            f"NAV200 emulator on {self.nav200.path}, PLC emulator on {self.plc.path}")
+
+    def _on_nav200_cable(self, request: SetBool.Request,
+                         response: SetBool.Response) -> SetBool.Response:
+        (self.nav200.replug if request.data else self.nav200.unplug)()
+        return self._cable('NAV200', request, response)
+
+    def _on_plc_cable(self, request: SetBool.Request,
+                      response: SetBool.Response) -> SetBool.Response:
+        (self.plc.reappear if request.data else self.plc.vanish)()
+        return self._cable('PLC', request, response)
+
+    def _cable(self, device: str, request: SetBool.Request,
+               response: SetBool.Response) -> SetBool.Response:
+        state = 'plugged in' if request.data else 'pulled'
+        response.success, response.message = True, f'{device} cable {state}'
+        self.get_logger().warning(response.message)
+        return response
+
+    def _advance(self, v: float, delta: float, h: float) -> None:
+        """The PLC emulator's hook: move the body with the wheel's mean (v, delta) over h."""
+        with self._lock:
+            self.body.advance(v, delta, h)
+
+    def true_pose(self) -> Pose2D:
+        """The pose of O_b now."""
+        with self._lock:
+            return Pose2D(self.body.x, self.body.y, self.body.theta)
+
+    def measure(self) -> tuple[float, float, float]:
+        """What the NAV200 sees: the true pose with the noise of Section 5.1."""
+        x, y, theta = self.true_pose()
+        if not self.p['noise']:
+            return x, y, theta
+        u = self._rng.uniform(-1.0, 1.0, 3)
+        return (x + self.plant.noise_xy * u[0], y + self.plant.noise_xy * u[1],
+                theta + self.plant.noise_theta * u[2])
+
+    # --- direct mode -------------------------------------------------------------------
+
+    def _start_direct(self) -> None:
+        p = self.p
+        self._sim_ns = 0
+        self._command = (0.0, 0.0)
+        self._command_ns = -10**18
+        self._clock_pub = self.create_publisher(Clock, '/clock', 10)
+        self._pose_pub = self.create_publisher(PoseStamped, 'pose', qos_profile_system_default)
+        self._feedback_pub = self.create_publisher(JointState, 'drive_feedback', 10)
+        self.create_subscription(JointState, 'drive_command', self._on_command,
+                                 QoSProfile(depth=10))
+        self._pose_every = max(1, round(self.plant.inner_rate / p['pose_rate']))
+        self._steps = 0
+        wall_period = self.plant.inner_period / p['time_scale']
+        self._thread = threading.Thread(target=self._run_direct, args=(wall_period,),
+                                        daemon=True)
+        self._running = True
+        self._thread.start()
+        self.get_logger().info(
+            f"direct mode at {p['time_scale']}x real time; truck at "
+            f"({p['start.x']}, {p['start.y']}, {p['start.theta']})")
+
+    def _on_command(self, msg: JointState) -> None:
+        p = self.p
+        try:
+            delta = msg.position[msg.name.index(p['steering_joint'])]
+            omega = msg.velocity[msg.name.index(p['traction_joint'])]
+        except (ValueError, IndexError):
+            self.get_logger().warning('drive_command without the joints', once=True)
+            return
+        if math.isfinite(delta) and math.isfinite(omega):
+            self._command = (omega * p['truck.wheel_radius'], delta)
+            self._command_ns = self._sim_ns
+
+    def _run_direct(self, wall_period: float) -> None:
+        step_ns = round(self.plant.inner_period * 1e9)
+        next_wall = time.monotonic()
+        while self._running:
+            fresh = self._sim_ns - self._command_ns <= self.p['command_timeout'] * 1e9
+            v_d, delta_d = self._command if fresh else (0.0, self._command[1])
+            v, delta = self.actuators.step(v_d, delta_d)
+            self._advance(v, delta, self.plant.inner_period)
+            self._sim_ns += step_ns
+            self._steps += 1
+            self._clock_pub.publish(Clock(clock=Time(nanoseconds=self._sim_ns).to_msg()))
+            if self._steps % self._pose_every == 0:
+                self._pose_pub.publish(self._pose_message(Pose2D(*self.measure())))
+                self._publish_feedback()
+            next_wall += wall_period
+            time.sleep(max(0.0, next_wall - time.monotonic()))
+
+    def _publish_feedback(self) -> None:
+        a, p = self.actuators, self.p
+        msg = JointState(name=[p['steering_joint'], p['traction_joint']],
+                         position=[a.delta, a.wheel_angle],
+                         velocity=[a.delta_rate, a.v / p['truck.wheel_radius']])
+        msg.header.stamp = self._stamp()
+        self._feedback_pub.publish(msg)
+
+    # --- both --------------------------------------------------------------------------
+
+    def _stamp(self):
+        if self.p['mode'] == 'direct':
+            return Time(nanoseconds=self._sim_ns).to_msg()
+        return self.get_clock().now().to_msg()
+
+    def _pose_message(self, pose: Pose2D) -> PoseStamped:
+        msg = PoseStamped()
+        msg.header.stamp = self._stamp()
+        msg.header.frame_id = 'map'
+        msg.pose.position.x, msg.pose.position.y = pose.x, pose.y
+        (msg.pose.orientation.x, msg.pose.orientation.y, msg.pose.orientation.z,
+         msg.pose.orientation.w) = yaw_to_quaternion(pose.theta)
+        return msg
+
+    def _publish_true_pose(self) -> None:
+        self._true_pub.publish(self._pose_message(self.true_pose()))
+
+    def _report(self) -> list[HealthReport]:
+        pose = self.true_pose()
+        values: dict[str, object] = {'mode': self.p['mode'], 'x': pose.x, 'y': pose.y,
+                                     'theta': pose.theta, 'v': self.actuators.v,
+                                     'delta': self.actuators.delta}
+        if self.plc is not None:
+            values.update({f'plc_{k}': v for k, v in self.plc.counters().items()})
+            values['plc_state'] = self.plc.state.name
+        if self.nav200 is not None:
+            values['nav200_requests'] = sum(self.nav200.requests.values())
+        return [HealthReport('simulated truck', OK, 'running',
+                                   hardware_id='plant_simulator', values=values)]
+
+    def close(self) -> None:
+        """Stop the emulators (the ptys and symlinks go) or the direct-mode loop."""
+        if self.p['mode'] == 'direct':
+            self._running = False
+            self._thread.join(timeout=2.0)
+        for emulator in (self.nav200, self.plc):
+            if emulator is not None:
+                emulator.stop()
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of `ros2 run forklift_nav plant_simulator`."""
+    return run_node(PlantSimulator, args, PlantSimulator.close, name='plant_simulator')
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

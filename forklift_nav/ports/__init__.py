@@ -1,0 +1,1 @@
+"""Serial ports: the link the device sessions talk through, and pseudo-terminals for emulators."""

@@ -1,0 +1,158 @@
+"""Baselines: two well-known drive-to-pose laws from other projects, on our truck and limits.
+
+Both are unicycle laws (forward speed u of O_b, yaw rate omega), reimplemented from the
+formulas in `docs/baselines.md`; no peer code is copied. The truck follows a unicycle
+command exactly through v1 = u, v2 = -omega l (from (16)-(18)), and every command goes through
+the same `limit_command` as ours, so the comparison is of the laws, not of the limits.
+
+- `GracefulController`: the Park-Kuipers curvature law of the Nav2 graceful controller and
+  nav2_docking, with its speed law (curvature slow-down, slow-down radius, v_min floor, omega_max
+  keeping the curvature), the per-cycle forward/backward choice from the goal's side in the body
+  frame, and its final phase: once within the XY tolerance (latched, as on Jazzy), turn in place
+  to the goal heading.
+- `AstolfiController`: Corke's "driving to a configuration" (RVC3 driveconfig), the Astolfi
+  polar law with the direction latched at the start and alpha clipped to +-pi/2; it stops when
+  rho < 0.01 m, as its STOP block does, whatever the heading.
+"""
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+import math
+
+from forklift_nav.core.control_laws import DriveCommand, from_virtual_inputs, turn_in_place
+from forklift_nav.core.controller import ControllerConfig, ControllerStatus, Mode
+from forklift_nav.core.geometry import Pose2D
+from forklift_nav.core.limits import limit_command
+from forklift_nav.core.navigation import (
+    FORWARD,
+    goal_region,
+    navigation_variables,
+    NavigationVariables,
+    virtual_angles,
+)
+
+
+@dataclass(frozen=True)
+class GracefulGains:
+    """Nav2 graceful controller defaults (docs/baselines.md 1.3), v_max from our limits."""
+
+    k_phi: float = 2.0
+    k_delta: float = 1.0
+    beta: float = 0.4
+    lam: float = 2.0
+    v_min: float = 0.1
+    omega_max: float = 1.0
+    slowdown_radius: float = 1.5
+
+
+@dataclass(frozen=True)
+class AstolfiGains:
+    """Corke RVC3 driveconfig gains and stop rule (docs/baselines.md, section 3)."""
+
+    k_rho: float = 1.0
+    k_alpha: float = 5.0
+    k_beta: float = -2.0
+    stop_radius: float = 0.01
+
+
+class _UnicycleBaseline:
+    """What both baselines share: goal handling, limits and the unicycle-to-truck mapping."""
+
+    def __init__(self, config: ControllerConfig) -> None:
+        self.config = config
+        self.goal: Pose2D | None = None
+        self.mode = Mode.IDLE
+        self.direction = FORWARD
+        self.command = DriveCommand(0.0, 0.0)
+
+    def set_goal(self, goal: Pose2D) -> None:
+        """Take a new goal."""
+        self.goal = goal
+        self.mode = Mode.STARTING
+        self._on_goal()
+
+    def _on_goal(self) -> None:
+        """Hook for per-goal state."""
+
+    def step(self, pose: Pose2D) -> ControllerStatus:
+        """One sample, like `ConfigurationController.step`."""
+        if self.goal is None or self.mode in (Mode.IDLE, Mode.REACHED):
+            self.command = DriveCommand(0.0, self.command.delta)
+            return ControllerStatus(self.mode, self.command, None, self.direction)
+        nav = navigation_variables(pose, self.goal)
+        wanted = self._law(nav)
+        if self.mode is Mode.REACHED:
+            self.command = DriveCommand(0.0, self.command.delta)
+        else:
+            self.command = limit_command(wanted, self.command, self.config.limits,
+                                         self.config.gains.period)
+        return ControllerStatus(self.mode, self.command, nav, self.direction)
+
+    def _law(self, nav: NavigationVariables) -> DriveCommand:
+        raise NotImplementedError
+
+    def _unicycle(self, u: float, omega: float) -> DriveCommand:
+        return from_virtual_inputs(u, -omega * self.config.wheelbase, self.direction)
+
+
+class GracefulController(_UnicycleBaseline):
+    """Nav2 graceful / docking: Park and Kuipers' smooth control law (ICRA 2011)."""
+
+    gains = GracefulGains()
+
+    def _law(self, nav: NavigationVariables) -> DriveCommand:
+        cfg, g = self.config, self.gains
+        if self.mode is Mode.TURNING or nav.rho < cfg.xy_tolerance:
+            self.mode = Mode.TURNING                          # XY reached, latched
+            if abs(nav.heading_error) <= cfg.yaw_tolerance:
+                self.mode = Mode.REACHED
+                return DriveCommand(0.0, self.command.delta)
+            k_theta = min(cfg.gains.k_theta, cfg.limits.turn_rate_max / abs(nav.heading_error))
+            return turn_in_place(nav.heading_error, k_theta, cfg.wheelbase, self.command.delta)
+        # Reverse whenever the goal lies behind the truck, decided anew every cycle.
+        self.direction = goal_region(nav.alpha)
+        self.mode = Mode.FORWARD if self.direction == FORWARD else Mode.BACKWARD
+        alpha_v, phi_v = virtual_angles(nav.alpha, nav.phi, self.direction)
+        kappa = (g.k_delta * (alpha_v - math.atan(g.k_phi * phi_v))
+                 + (1.0 + g.k_phi / (1.0 + (g.k_phi * phi_v) ** 2)) * math.sin(alpha_v))
+        kappa /= nav.rho
+        v_max = cfg.limits.v_max
+        u = v_max / (1.0 + g.beta * abs(kappa) ** g.lam)
+        u = min(u, v_max * nav.rho / g.slowdown_radius)
+        u = min(max(u, g.v_min), v_max)
+        omega = kappa * u
+        if abs(omega) > g.omega_max:                          # keep the curvature
+            omega = math.copysign(g.omega_max, omega)
+            u = g.omega_max / abs(kappa)
+        return self._unicycle(self.direction * u, omega)
+
+
+class AstolfiController(_UnicycleBaseline):
+    """Corke's driveconfig: the Astolfi law with the travel direction latched at the start."""
+
+    gains = AstolfiGains()
+
+    def _on_goal(self) -> None:
+        self._latched = False
+
+    def _law(self, nav: NavigationVariables) -> DriveCommand:
+        g = self.gains
+        if nav.rho < g.stop_radius:
+            self.mode = Mode.REACHED
+            return DriveCommand(0.0, self.command.delta)
+        if not self._latched:
+            self.direction = goal_region(nav.alpha)
+            self.mode = Mode.FORWARD if self.direction == FORWARD else Mode.BACKWARD
+            self._latched = True
+        alpha_v, phi_v = virtual_angles(nav.alpha, nav.phi, self.direction)
+        alpha_v = min(max(alpha_v, -0.5 * math.pi), 0.5 * math.pi)
+        u = self.direction * g.k_rho * nav.rho
+        omega = g.k_alpha * alpha_v + g.k_beta * phi_v
+        return self._unicycle(u, omega)
+
+
+BASELINE_LAWS: dict[str, Callable[[ControllerConfig], _UnicycleBaseline]] = {
+    'graceful': GracefulController,
+    'astolfi': AstolfiController,
+}

@@ -1,0 +1,101 @@
+"""Monte Carlo of many drives at once: the plants step together as numpy arrays.
+
+Every truck has its own controller (ours or a peer's, as `scenario.make_controller` builds
+them) and its own noise; the plants of all trucks step in one `Truck` batch. A run counts as
+reached when its TRUE pose is within the tolerance at the end, and its time to goal is when it
+entered the tolerance for the last time, so controllers without a "reached" state (the bare
+laws, the peers) are judged alike.
+"""
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+import math
+from typing import Any
+
+import numpy as np
+
+from forklift_nav.core.controller import Mode
+from forklift_nav.core.geometry import Pose2D
+from forklift_nav.sim.plant import PlantParams, Truck
+from forklift_nav.sim.scenario import make_controller, SWITCH_DEADBAND
+
+Case = tuple[tuple[float, float, float], tuple[float, float, float]]
+
+
+def random_cases(n: int, seed: int = 0, half_width: float = 5.0) -> list[Case]:
+    """n start/goal pairs, positions uniform in a square of +-half_width m, any headings."""
+    rng = np.random.default_rng(seed)
+    cases = []
+    for _ in range(n):
+        sx, sy, gx, gy = rng.uniform(-half_width, half_width, 4)
+        st, gt = rng.uniform(-math.pi, math.pi, 2)
+        cases.append(((float(sx), float(sy), float(st)), (float(gx), float(gy), float(gt))))
+    return cases
+
+
+@dataclass
+class BatchResult:
+    """Per-run outcomes of a batch (arrays of length n)."""
+
+    final_xy_error: np.ndarray
+    final_yaw_error: np.ndarray
+    time_to_goal: np.ndarray          # NaN where not reached
+    path_length: np.ndarray
+    direction_switches: np.ndarray
+
+    def reached(self, xy_tolerance: float, yaw_tolerance: float) -> np.ndarray:
+        """True where the final true pose is within both tolerances."""
+        return ((self.final_xy_error <= xy_tolerance)
+                & (self.final_yaw_error <= yaw_tolerance))
+
+
+def run_batch(cases: Sequence[Case], *, law: str = 'robust', duration: float = 60.0,
+              noise: bool = True, slip: bool = True, seed: int = 0,
+              xy_tolerance: float = 0.02, yaw_tolerance: float = 0.01,
+              plant: PlantParams | None = None, **overrides: Any) -> BatchResult:
+    """Simulate every case for `duration` seconds; `overrides` go to the controllers."""
+    plant = plant or PlantParams.from_config()
+    first = make_controller(law, **overrides)
+    controllers = [first] + [type(first)(first.config) for _ in cases[1:]]
+    period = controllers[0].config.gains.period
+    inner = round(period * plant.inner_rate)
+    starts = np.array([c[0] for c in cases], dtype=float)
+    goals = np.array([c[1] for c in cases], dtype=float)
+    for controller, goal in zip(controllers, goals, strict=True):
+        controller.set_goal(Pose2D(*goal))
+    truck = Truck(plant, tuple(starts.T), slip=slip, noise=noise, seed=seed)
+    n = len(cases)
+    v_d, delta_d = np.zeros(n), np.zeros(n)
+    path = np.zeros(n)
+    switches = np.zeros(n, dtype=int)
+    last_sign = np.zeros(n)
+    entered = np.full(n, np.nan)
+    steps = round(duration / period)
+    for k in range(steps):
+        xs, ys, thetas = truck.measure()
+        for i, controller in enumerate(controllers):
+            if controller.mode is not Mode.REACHED:     # a reached goal holds its command
+                v_d[i], delta_d[i] = controller.step(Pose2D(xs[i], ys[i], thetas[i])).command
+        forward = v_d * np.cos(delta_d)
+        sign = np.where(np.abs(forward) < SWITCH_DEADBAND, 0.0, np.sign(forward))
+        switches += (sign != 0) & (last_sign != 0) & (sign != last_sign)
+        last_sign = np.where(sign != 0, sign, last_sign)
+        for _ in range(inner):
+            x0, y0 = truck.body.x, truck.body.y
+            truck.step(v_d, delta_d)
+            path += np.hypot(truck.body.x - x0, truck.body.y - y0)
+        xy_error, yaw_error = _errors(truck, goals)
+        inside = (xy_error <= xy_tolerance) & (yaw_error <= yaw_tolerance)
+        entered = np.where(inside, np.where(np.isnan(entered), (k + 1) * period, entered),
+                           np.nan)
+    xy_error, yaw_error = _errors(truck, goals)
+    return BatchResult(final_xy_error=xy_error, final_yaw_error=yaw_error,
+                       time_to_goal=entered, path_length=path, direction_switches=switches)
+
+
+def _errors(truck: Truck, goals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """True position and heading errors of every truck."""
+    x, y, theta = truck.pose
+    yaw_error = np.abs((goals[:, 2] - theta + math.pi) % (2 * math.pi) - math.pi)
+    return np.hypot(x - goals[:, 0], y - goals[:, 1]), yaw_error

@@ -1,0 +1,160 @@
+"""Closed-loop simulation of one drive to a goal: the plant of Section 5.1 under the controller.
+
+The outer loop runs at T (0.1 s), sampling the NAV200 reading and holding its command; the
+PLC's inner loop and the plant run at 100 Hz. `ScenarioResult.to_json` gives the keys other
+tools rely on: `final_pose` (the TRUE pose [x, y, theta] at the end), `reached`,
+`time_to_goal` (s or null), `path_length` (m) and `direction_switches` (how often the truck's
+travel direction, the sign of v cos(delta), flipped). The command line is
+`forklift_nav.tools.scenario_cli`.
+"""
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+import math
+from pathlib import Path
+from typing import Any
+
+from forklift_nav.core.controller import ConfigurationController, ControllerConfig, Mode
+from forklift_nav.core.geometry import Pose2D, wrap_angle
+from forklift_nav.params.params_file import node_params
+from forklift_nav.sim.baselines import BASELINE_LAWS
+from forklift_nav.sim.plant import PlantParams, Truck
+
+LAWS = ('robust', 'nominal', *BASELINE_LAWS)
+SWITCH_DEADBAND = 0.01  # [m/s] of v cos(delta): slower motion is no direction
+
+
+@dataclass
+class Trace:
+    """Samples at the controller rate, for plots and tests."""
+
+    t: list[float] = field(default_factory=list)
+    true_pose: list[tuple[float, float, float]] = field(default_factory=list)
+    measured: list[tuple[float, float, float]] = field(default_factory=list)
+    v_d: list[float] = field(default_factory=list)
+    delta_d: list[float] = field(default_factory=list)
+    v: list[float] = field(default_factory=list)
+    delta: list[float] = field(default_factory=list)
+    mode: list[str] = field(default_factory=list)
+    nav: list[tuple[float, float, float] | None] = field(default_factory=list)
+
+
+@dataclass
+class ScenarioResult:
+    """What a run ends with; `to_json` gives the runner's JSON contract."""
+
+    start: tuple[float, float, float]
+    goal: tuple[float, float, float]
+    law: str
+    final_pose: tuple[float, float, float]
+    reached: bool
+    time_to_goal: float | None
+    path_length: float
+    direction_switches: int
+    final_xy_error: float
+    final_yaw_error: float
+    trace: Trace | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        """The result without the trace, as plain JSON types."""
+        data = asdict(self)
+        data.pop('trace')
+        return data
+
+    def pose_at(self, t: float) -> tuple[float, float, float]:
+        """The true pose at the first trace sample at or after time t."""
+        if self.trace is None:
+            raise ValueError('run the scenario with record=True')
+        for stamp, pose in zip(self.trace.t, self.trace.true_pose, strict=True):
+            if stamp >= t - 1e-9:
+                return pose
+        return self.trace.true_pose[-1]
+
+
+def make_controller(law: str, params_file: Path | str | None = None,
+                    **overrides: Any) -> Any:
+    """The controller for `law`: ours (robust or nominal) or one of the peers' baselines."""
+    params = node_params('configuration_controller', params_file)
+    if law in BASELINE_LAWS:
+        return BASELINE_LAWS[law](ControllerConfig.from_params(params, **overrides))
+    config = ControllerConfig.from_params({**params, 'law': law}, **overrides)
+    return ConfigurationController(config)
+
+
+def run_scenario(start: Sequence[float], goal: Sequence[float], *, duration: float = 60.0,
+                 law: str = 'robust', noise: bool = True, slip: bool = True, seed: int = 0,
+                 record: bool = False, params_file: Path | str | None = None,
+                 plant: PlantParams | None = None, **overrides: Any) -> ScenarioResult:
+    """Simulate the closed loop from `start` to `goal` (x, y, theta) for `duration` seconds.
+
+    `overrides` are controller parameters (k_v1, xy_tolerance, ...) replacing the file's.
+    """
+    plant = plant or PlantParams.from_config(params_file)
+    controller = make_controller(law, params_file, **overrides)
+    period = controller.config.gains.period
+    inner = round(period * plant.inner_rate)
+    truck = Truck(plant, tuple(float(a) for a in start), slip=slip, noise=noise, seed=seed)
+    goal_pose = Pose2D(*(float(a) for a in goal))
+    controller.set_goal(goal_pose)
+    trace = Trace() if record else None
+    time_to_goal = None
+    path_length = 0.0
+    switches, last_sign = 0, 0
+    for k in range(round(duration / period)):
+        measured = Pose2D(*truck.measure())
+        status = controller.step(measured)
+        if status.mode is Mode.REACHED and time_to_goal is None:
+            time_to_goal = k * period
+        v_d, delta_d = status.command
+        forward = v_d * math.cos(delta_d)
+        sign = 0 if abs(forward) < SWITCH_DEADBAND else (1 if forward > 0 else -1)
+        if sign and last_sign and sign != last_sign:
+            switches += 1
+        last_sign = sign or last_sign
+        if trace is not None:
+            trace.t.append(k * period)
+            trace.true_pose.append(truck.pose)
+            trace.measured.append(tuple(measured))
+            trace.v_d.append(v_d)
+            trace.delta_d.append(delta_d)
+            trace.v.append(truck.actuators.v)
+            trace.delta.append(truck.actuators.delta)
+            trace.mode.append(status.mode.value)
+            trace.nav.append(None if status.nav is None else status.nav[:3])
+        for _ in range(inner):
+            x0, y0 = truck.body.x, truck.body.y
+            truck.step(v_d, delta_d)
+            path_length += math.hypot(truck.body.x - x0, truck.body.y - y0)
+    x, y, theta = truck.pose
+    final = (x, y, wrap_angle(theta))
+    return ScenarioResult(
+        start=tuple(float(a) for a in start), goal=tuple(goal_pose), law=law,
+        final_pose=final, reached=controller.mode is Mode.REACHED,
+        time_to_goal=time_to_goal, path_length=path_length, direction_switches=switches,
+        final_xy_error=math.hypot(x - goal_pose.x, y - goal_pose.y),
+        final_yaw_error=abs(wrap_angle(goal_pose.theta - theta)), trace=trace)
+
+
+def summary(result: ScenarioResult) -> str:
+    """A few readable lines about a run."""
+    x, y, theta = result.final_pose
+    reached = (f'reached after {result.time_to_goal:.1f} s' if result.reached
+               else 'NOT reached')
+    return '\n'.join([
+        f'{result.law} law: start {result.start} -> goal {result.goal}: {reached}',
+        f'  final true pose   x={x:.4f} m  y={y:.4f} m  theta={theta:.4f} rad',
+        f'  final error       {result.final_xy_error:.4f} m, {result.final_yaw_error:.4f} rad',
+        f'  path length       {result.path_length:.2f} m, '
+        f'{result.direction_switches} direction switches'])
+
+
+
+
+
+
+
+
+
+
+
