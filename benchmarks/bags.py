@@ -197,6 +197,7 @@ def record_throughput(duration: float, storage: str) -> dict[str, float]:
 
 
 def main() -> int:
+    """Run both bag benchmarks and print their report, as text or JSON."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--duration', type=float, default=60.0, help='[s] of recording')
     parser.add_argument('--long', action='store_true', help='record for 10 minutes')

@@ -47,6 +47,7 @@ def controller_step_us(repeats: int = 5) -> float:
 
 
 def real_time_factor(repeats: int = 5) -> float:
+    """Simulated seconds per wall second of one 60 s scenario, median over `repeats` runs."""
     times = []
     for _ in range(repeats):
         t0 = time.perf_counter()
@@ -56,6 +57,7 @@ def real_time_factor(repeats: int = 5) -> float:
 
 
 def batch_throughput(trucks: int = 500, duration: float = 60.0) -> float:
+    """Simulated truck-seconds per wall second of one Monte Carlo batch of `trucks` trucks."""
     cases = random_cases(trucks, seed=3)
     t0 = time.perf_counter()
     run_batch(cases, duration=duration)
@@ -63,6 +65,7 @@ def batch_throughput(trucks: int = 500, duration: float = 60.0) -> float:
 
 
 def main() -> int:
+    """Run the three benchmarks and print their results, as text or JSON."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--json', action='store_true')
     args = parser.parse_args()

@@ -45,6 +45,7 @@ class Frames:
         self._lock = threading.Lock()
 
     def __call__(self, command: CommandFrame, t: float) -> None:
+        """Record the arrival time `t` of a frame if its steering value changed."""
         with self._lock:
             if command.delta != self._last:
                 self.changes.append(t)
@@ -60,6 +61,7 @@ def sway(t0: float):
 
 
 def run(duration: float) -> dict:
+    """Latency percentiles and CPU use of the node graph, run for `duration` seconds."""
     tmp = Path(tempfile.mkdtemp(prefix='graph_latency_'))
     frames = Frames()
     nav200 = Nav200Emulator(sway(time.monotonic()), link_path=str(tmp / 'nav200')).start()
@@ -106,6 +108,7 @@ def run(duration: float) -> dict:
 
 
 def main() -> int:
+    """Run the benchmark and print its report, as text or JSON."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--duration', type=float, default=30.0)
     parser.add_argument('--json', action='store_true')

@@ -109,6 +109,7 @@ def percentile(values: list[float], q: float) -> float:
 
 
 def stop(proc: subprocess.Popen) -> None:
+    """Stop a process with SIGINT, and kill it if it has not exited within 15 s."""
     if proc.poll() is None:
         proc.send_signal(signal.SIGINT)
         try:
@@ -136,11 +137,13 @@ class Subscriber:
                 self.first.set()
 
     def wait_first(self) -> None:
+        """Wait for the first pose to arrive; exit if none does within 60 s."""
         if not self.first.wait(timeout=60.0):
             raise SystemExit('no pose reached the subscriber within 60 s')
 
 
 def summary(latencies: list[float]) -> dict[str, float]:
+    """The p50, p99, max, min and mean of `latencies`, to 3 decimals; exit if there are none."""
     if not latencies:
         raise SystemExit('no pose was matched to a reply')
     return {'p50': round(percentile(latencies, 0.5), 3),
@@ -179,6 +182,7 @@ def measure_baseline(duration: float, rate: float, warmup: float) -> dict[str, o
 
 
 def measure(duration: float, rate: float, warmup: float) -> dict[str, object]:
+    """Latency and CPU use of the nav200_driver against the emulator, and the targets met."""
     from forklift_nav.nav200.emulator import Nav200Emulator
 
     driver_exe = shutil.which('nav200_driver', path=str(Path(sys.executable).parent))
@@ -235,6 +239,7 @@ def measure(duration: float, rate: float, warmup: float) -> dict[str, object]:
 
 
 def report(result: dict[str, object]) -> str:
+    """The result of a measurement as a few lines of text, with the baseline if any."""
     latency = result['latency_ms']
     met = result['met']
     load = result['load_average_1min']
@@ -258,6 +263,7 @@ def report(result: dict[str, object]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run the benchmark, or a subscriber or publisher mode, and print its result."""
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--duration', type=float, default=30.0, help='measured seconds')
     parser.add_argument('--rate', type=float, default=10.0, help='driver poll rate (Hz)')

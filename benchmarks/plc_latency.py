@@ -66,16 +66,19 @@ class FrameLog:
         self._lock = threading.Lock()
 
     def __call__(self, command: CommandFrame, t: float) -> None:
+        """Record the arrival time `t` of a frame, and of its steering value if it is new."""
         with self._lock:
             self.times.append(t)
             self.first_seen.setdefault(round(command.delta * ANGLE_SCALE), t)
 
     def snapshot(self) -> tuple[dict[int, float], list[float]]:
+        """A copy of the first arrival times by steering value, and of all arrival times."""
         with self._lock:
             return dict(self.first_seen), list(self.times)
 
 
 def wait_for(condition: Callable[[], object], what: str, timeout: float = 30.0) -> None:
+    """Wait until `condition()` is true; raise RuntimeError after `timeout` seconds."""
     deadline = time.monotonic() + timeout
     while not condition():
         if time.monotonic() > deadline:
@@ -85,8 +88,10 @@ def wait_for(condition: Callable[[], object], what: str, timeout: float = 30.0) 
 
 def publish_series(pub: Publisher, count: int, rate: float, skip: int = 0,
                    on_start: Callable[[], None] | None = None) -> dict[int, float]:
-    """Publish `count` drive_commands at `rate`, each with a new steering value; return the
-    publish time of each value after the first `skip` (warm-up) ones."""
+    """Publish `count` drive_commands at `rate`, each with a new steering value.
+
+    Return the publish time of each value after the first `skip` (warm-up) ones.
+    """
     published: dict[int, float] = {}
     t_next = time.monotonic()
     for k in range(count):
@@ -106,6 +111,7 @@ def publish_series(pub: Publisher, count: int, rate: float, skip: int = 0,
 
 
 def percentiles(prefix: str, seconds: np.ndarray) -> dict[str, float]:
+    """The p50, p90, p99 and max of latencies in seconds, in ms, named after `prefix`."""
     ms = seconds * 1e3
     return {f'{prefix}_p50_ms': float(np.percentile(ms, 50)),
             f'{prefix}_p90_ms': float(np.percentile(ms, 90)),
@@ -114,6 +120,7 @@ def percentiles(prefix: str, seconds: np.ndarray) -> dict[str, float]:
 
 def run_bridge(node: Node, tmp: str, duration: float, rate: float,
                warmup: float) -> dict[str, float]:
+    """Latency, fixed-rate frame gaps and CPU use of the bridge, at `rate` drive_commands/s."""
     log = FrameLog()
     plc = PlcEmulator(link_path=f'{tmp}/plc', on_command=log).start()
     namespace = f'/plc_bench_{os.getpid()}'
@@ -148,6 +155,7 @@ def run_bridge(node: Node, tmp: str, duration: float, rate: float,
 
 def run_floor(node: Node, tmp: str, duration: float, rate: float,
               warmup: float) -> dict[str, float]:
+    """Latency of the same publishes to a minimal rclpy subscriber, for reference."""
     out = Path(tmp) / 'floor.txt'
     topic = f'/plc_bench_floor_{os.getpid()}'
     proc = subprocess.Popen([sys.executable, '-c', FLOOR_SUBSCRIBER, str(out), topic])
@@ -170,6 +178,7 @@ def run_floor(node: Node, tmp: str, duration: float, rate: float,
 
 
 def main() -> None:
+    """Run the benchmark and print its results, as text or JSON."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--duration', type=float, default=30.0, help='measured seconds (30)')
     parser.add_argument('--rate', type=float, default=10.0, help='drive_command rate, Hz (10)')

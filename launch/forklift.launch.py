@@ -22,6 +22,7 @@ SIM_PORTS = {'nav200_driver': '/tmp/forklift_nav/default/nav200',
 
 
 def generate_launch_description():
+    """The launch description of the forklift graph, with the simulator unless sim:=false."""
     params = LaunchConfiguration('params_file')
     sim = LaunchConfiguration('sim')
 

@@ -54,10 +54,12 @@ def settled_time(result: ScenarioResult) -> float | None:
 
 
 def fmt_pose(pose: Sequence[float]) -> str:
+    """A pose as text, each coordinate to 3 decimals."""
     return '(' + ', '.join(f'{a:.3f}' for a in pose) + ')'
 
 
 def fmt_time(t: float | None) -> str:
+    """A time in seconds as text, or 'never' for None."""
     return 'never' if t is None else f'{t:.1f} s'
 
 
@@ -116,6 +118,7 @@ def monte_carlo(cases: int) -> list[str]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Regenerate results.md and the figures under `--out`, and print the results."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--seeds', type=int, default=20)
     parser.add_argument('--cases', type=int, default=200)

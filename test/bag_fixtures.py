@@ -1,33 +1,27 @@
-"""Bags and processes for the bag tools' tests.
+"""Bags for the bag tools' tests, and the live run they record.
 
 - `write_drive_bag`: a drive of the simulated truck under `Supervisor`, written with rosbags
   the way `ros2 bag record` writes it (QoS offers as the graph reports them, receive-time
   timestamps, optionally rosbag2's file naming and metadata fields). No DDS.
 - `recorded_run`: the real `configuration_controller` process driving a simulated truck (a
-  node in this process integrating `forklift_nav.plant.Truck` with the drive_command it gets,
+  node in this process integrating `forklift_nav.sim.plant.Truck` with the drive_command it gets,
   10 Hz poses), recorded by the real `bag_record`. Recorded once per pytest process.
 """
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 import math
 from pathlib import Path
-import shutil
-import signal
-import subprocess
-import sys
-import time
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
+from process_harness import Processes, ros_args
 import pytest
-import rclpy
-from rclpy.context import Context
 from rclpy.duration import Duration
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import qos_profile_sensor_data, qos_profile_system_default, QoSProfile
+from ros_harness import RosTestNode
 from rosbags.interfaces import (
     Qos,
     QosDurability,
@@ -46,101 +40,9 @@ from forklift_nav.core.supervisor import Supervisor
 from forklift_nav.params.params_file import node_params
 from forklift_nav.sim.plant import PlantParams, Truck
 
-BIN = Path(sys.executable).parent
 NAMESPACE = '/truck1'
 GOAL = (1.5, 0.3, 0.2)
 T = TYPESTORE.types
-
-
-def tool(name: str) -> str:
-    """A console script of the package, next to the interpreter."""
-    path = shutil.which(name, path=str(BIN))
-    if path is None:
-        pytest.fail(f'no {name} console script in {BIN}; run scripts/setup_venv.sh')
-    return path
-
-
-# --- processes ---------------------------------------------------------------------------
-
-class Process:
-    """A tool started as a real process, its output in a log file."""
-
-    def __init__(self, args: Sequence[str], log: Path) -> None:
-        self.log_path = log
-        self._log = log.open('w')
-        self.proc = subprocess.Popen(list(args), stdout=self._log, stderr=subprocess.STDOUT)
-
-    def output(self) -> str:
-        return self.log_path.read_text()
-
-    def stop(self, signum: int = signal.SIGINT, timeout: float = 20.0) -> int:
-        """Signal it (unless it has exited), wait, kill it if it hangs; the exit code."""
-        if self.proc.poll() is None:
-            self.proc.send_signal(signum)
-            try:
-                self.proc.wait(timeout=timeout)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
-        self._log.close()
-        return self.proc.returncode
-
-    def wait(self, timeout: float) -> int:
-        """Wait for it to exit by itself; kill it and fail after `timeout`."""
-        try:
-            return self.proc.wait(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            self.stop(signal.SIGKILL)
-            pytest.fail(f'{self.proc.args[0]} did not exit within {timeout:g} s:\n'
-                        f'{self.output()}')
-
-
-class Processes:
-    """Every process a test starts, stopped at teardown (SIGINT, then SIGKILL)."""
-
-    def __init__(self, directory: Path) -> None:
-        self.directory = directory
-        self.started: list[Process] = []
-
-    def start(self, name: str, *args: str) -> Process:
-        process = Process([tool(name), *args],
-                          self.directory / f'{name}{len(self.started)}.log')
-        self.started.append(process)
-        return process
-
-    def stop_all(self) -> None:
-        for process in reversed(self.started):
-            process.stop()
-
-
-def run_tool(*args: str, timeout: float = 60.0) -> subprocess.CompletedProcess:
-    """Run a console script (or `python -m` with args[0] == '-m') to its end."""
-    command = [sys.executable, *args] if args[0] == '-m' else [tool(args[0]), *args[1:]]
-    return subprocess.run(command, capture_output=True, text=True, timeout=timeout)
-
-
-class Ros:
-    """A context, a node and an executor of the test process."""
-
-    def __init__(self, name: str, namespace: str = '') -> None:
-        self.context = Context()
-        rclpy.init(context=self.context)
-        self.node = rclpy.create_node(name, namespace=namespace, context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-
-    def spin_until(self, predicate: Callable[[], bool], timeout: float, what: str) -> None:
-        """Spin until `predicate` holds; fail with `what` after `timeout` seconds."""
-        deadline = time.monotonic() + timeout
-        while not predicate():
-            if time.monotonic() > deadline:
-                pytest.fail(f'timed out after {timeout:g} s waiting for {what}')
-            self.executor.spin_once(timeout_sec=0.02)
-
-    def close(self) -> None:
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
 
 
 def stamp_ns(stamp: Any) -> int:
@@ -151,12 +53,17 @@ def stamp_ns(stamp: Any) -> int:
 # --- the simulated truck the live controller drives --------------------------------------
 
 class SimTruck:
-    """The plant behind `configuration_controller`: it integrates a `Truck` for 0.1 s with
-    the latest drive_command and publishes the NAV200 pose (system-default QoS, as the
-    driver) and the true pose (sensor-data QoS). After the tenth pose it sends the goal, once
-    the command answering that pose is in, so that the goal lies between two poses."""
+    """The plant behind `configuration_controller`, with the NAV200's poses.
 
-    def __init__(self, ros: Ros, goal: Sequence[float] = GOAL, goal_after: int = 10) -> None:
+    It integrates a `Truck` for 0.1 s with the latest drive_command and publishes the NAV200
+    pose (system-default QoS, as the driver) and the true pose (sensor-data QoS). After the
+    tenth pose it sends the goal, once the command answering that pose is in, so that the goal
+    lies between two poses.
+    """
+
+    def __init__(self, ros: RosTestNode, goal: Sequence[float] = GOAL,
+                 goal_after: int = 10) -> None:
+
         self.ros = ros
         node = ros.node
         self.plant = PlantParams.from_config()
@@ -245,12 +152,11 @@ def recorded_run(tmp_path_factory: pytest.TempPathFactory, storage: str = 'mcap'
 def _record_loop(directory: Path, storage: str) -> RecordedRun:
     bag = directory / 'drive'
     processes = Processes(directory)
-    ros = Ros('sim_truck', NAMESPACE)
+    ros = RosTestNode('sim_truck', NAMESPACE)
     try:
         recorder = processes.start('bag_record', '-o', str(bag), '--storage', storage,
-                                   '--ros-args', '-r', f'__ns:={NAMESPACE}')
-        controller = processes.start('configuration_controller', '--ros-args',
-                                     '-r', f'__ns:={NAMESPACE}')
+                                   *ros_args(NAMESPACE))
+        controller = processes.start('configuration_controller', *ros_args(NAMESPACE))
         sim = SimTruck(ros)
         node = ros.node
         # Everyone matched before the first pose: the controller and the recorder on pose
@@ -261,14 +167,14 @@ def _record_loop(directory: Path, storage: str) -> RecordedRun:
             and sim.true_pub.get_subscription_count() >= 1
             and node.count_subscribers(f'{NAMESPACE}/drive_command') >= 2
             and node.count_subscribers(f'{NAMESPACE}/controller_status') >= 2
-            and node.count_subscribers('/diagnostics') >= 1), 40.0,
-            'the controller and the recorder to come up')
+            and node.count_subscribers('/diagnostics') >= 1),
+            'the controller and the recorder to come up', 40.0)
         sim.start()
-        ros.spin_until(lambda: sim.reached_at is not None, 60.0, 'the goal to be reached')
-        ros.spin_until(lambda: len(sim.published) >= sim.reached_at + 5, 5.0, 'a few poses')
+        ros.spin_until(lambda: sim.reached_at is not None, 'the goal to be reached', 60.0)
+        ros.spin_until(lambda: len(sim.published) >= sim.reached_at + 5, 'a few poses', 5.0)
         sim.stop()
         sim.pose_pub.wait_for_all_acked(Duration(seconds=5.0))
-        ros.spin_until(lambda: sim.published[-1] in sim.commands, 5.0, 'the last command')
+        ros.spin_until(lambda: sim.published[-1] in sim.commands, 'the last command', 5.0)
         assert recorder.stop() == 0, recorder.output()
         controller.stop()
         return RecordedRun(bag, storage, list(sim.published), dict(sim.commands),
@@ -403,8 +309,10 @@ def write_drive_bag(path: Path, storage: str = 'mcap', namespace: str = '',
 
 
 def _as_rosbag2_writes_it(path: Path) -> None:
-    """Rename and annotate the bag the way `ros2 bag record` (Jazzy) leaves it: storage file
-    `<name>_0.<ext>`, `ros_distro: jazzy`, `custom_data: ~`, rosbag2's key order."""
+    """Rename and annotate the bag the way `ros2 bag record` (Jazzy) leaves it.
+
+    Storage file `<name>_0.<ext>`, `ros_distro: jazzy`, `custom_data: ~`, rosbag2's key order.
+    """
     meta_path = path / 'metadata.yaml'
     info = yaml.safe_load(meta_path.read_text())['rosbag2_bagfile_information']
     old = path / info['relative_file_paths'][0]

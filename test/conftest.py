@@ -1,13 +1,17 @@
-"""Test-wide settings: every run gets its own DDS domain and stays on this machine."""
+"""Test-wide settings: every run gets its own DDS domain and stays on this machine.
+
+Test modules live in folders named after the package's rooms; the shared helpers
+(`ros_harness`, `process_harness`, `bag_fixtures`, `kinematic_loop`, `manual_clock`) live here,
+in test/, which pytest puts on sys.path with this conftest (rootdir-based "prepend" import
+mode, no __init__.py files: the standard library owns the name `test`, and every test file's
+name is unique).
+"""
 from collections.abc import Iterator
 import os
 from pathlib import Path
-from typing import TYPE_CHECKING
 
+from process_harness import Processes  # no rclpy in it: safe before the settings below
 import pytest
-
-if TYPE_CHECKING:
-    from bag_fixtures import Processes
 
 # Set before any test imports rclpy. A domain per pytest process keeps concurrent runs apart
 # (valid Linux domain ids are 0..101).
@@ -16,9 +20,8 @@ os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
 
 @pytest.fixture
-def processes(tmp_path: Path) -> Iterator['Processes']:
+def processes(tmp_path: Path) -> Iterator[Processes]:
     """Console scripts started by a test, all stopped at its teardown."""
-    from bag_fixtures import Processes  # after the domain above is set: it imports rclpy
     started = Processes(tmp_path)
     yield started
     started.stop_all()

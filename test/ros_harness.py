@@ -1,23 +1,25 @@
-"""Shared pieces of the DDS tests: a test node with its own context, and node processes.
+"""The test side of every DDS test: an rclpy node in a context of its own, spun by hand.
 
-Waits are conditions with deadlines, never sleeps; everything started is stopped in `close()`.
+Waits are conditions with deadlines, never sleeps; `close()` releases the node, its executor
+and its context. Import it only after conftest has set the DDS domain.
 """
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass, field
 import os
-from pathlib import Path
-import signal
-import subprocess
-import sys
 import time
-from typing import Any
+from typing import Any, TypeVar
 
+from diagnostic_msgs.msg import DiagnosticArray
+from process_harness import Process
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.task import Future
 
-BIN = Path(sys.executable).parent
 TIMEOUT = 15.0      # for conditions that normally hold within a second or two
+T = TypeVar('T')
 
 
 def namespace(tag: str) -> str:
@@ -25,62 +27,115 @@ def namespace(tag: str) -> str:
     return f'/t{os.getpid()}_{tag}'
 
 
-class RosTestNode:
-    """An rclpy node in a context of its own, spun by hand."""
+@dataclass
+class Status:
+    """The latest report of one diagnostic task."""
 
-    def __init__(self, name: str) -> None:
+    level: int                      # forklift_nav.core.health OK, WARN, ERROR, STALE
+    message: str
+    values: dict[str, str]
+    levels_seen: set[int] = field(default_factory=set)   # every level it ever reported
+
+
+class Diagnostics:
+    """The latest `/diagnostics` status by (hardware_id, task).
+
+    A task is the status name without its `node: ` prefix.
+    """
+
+    def __init__(self, node: Node) -> None:
+        self.latest: dict[tuple[str, str], Status] = {}
+        node.create_subscription(DiagnosticArray, '/diagnostics', self._on_message, 50)
+
+    def _on_message(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            key = (status.hardware_id, status.name.split(': ', 1)[-1])
+            seen = self.latest[key].levels_seen if key in self.latest else set()
+            level = ord(status.level)
+            self.latest[key] = Status(level, status.message,
+                                      {kv.key: kv.value for kv in status.values}, seen | {level})
+
+    def get(self, hardware_id: str, task: str) -> Status | None:
+        return self.latest.get((hardware_id, task))
+
+    def level(self, hardware_id: str, task: str) -> int | None:
+        status = self.get(hardware_id, task)
+        return None if status is None else status.level
+
+    def value(self, hardware_id: str, task: str, key: str) -> str | None:
+        status = self.get(hardware_id, task)
+        return None if status is None else status.values.get(key)
+
+    def counter(self, hardware_id: str, task: str, key: str) -> int:
+        """A count in a task's values; 0 before the task reported one."""
+        return int(self.value(hardware_id, task, key) or 0)
+
+
+class RosTestNode:
+    """A node, its executor and its own context, spun by hand.
+
+    `on_spin` actions run before every spin, e.g. a rig republishing a command at its rate
+    while the test waits.
+    """
+
+    def __init__(self, name: str, namespace: str = '', *, diagnostics: bool = False) -> None:
         self.context = rclpy.context.Context()
         rclpy.init(context=self.context)
-        self.node = rclpy.create_node(name, context=self.context)
+        self.node = rclpy.create_node(name, namespace=namespace, context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
-        self.every: list[tuple[float, Callable[[], None]]] = []
+        self.on_spin: list[Callable[[], None]] = []
+        self._diagnostics = Diagnostics(self.node) if diagnostics else None
+
+    @property
+    def diagnostics(self) -> Diagnostics:
+        """What arrived on /diagnostics; only for a node made with `diagnostics=True`.
+
+        Not by default: a subscriber of its own would hide whether others subscribe to it.
+        """
+        if self._diagnostics is None:
+            raise AttributeError(f'{self.node.get_name()} was made without diagnostics=True')
+        return self._diagnostics
+
+    def spin_once(self) -> None:
+        for action in self.on_spin:
+            action()
+        self.executor.spin_once(timeout_sec=0.01)
 
     def spin_for(self, seconds: float) -> None:
+        """Spin (at least once) for `seconds`."""
         end = time.monotonic() + seconds
         while True:
-            self.executor.spin_once(timeout_sec=0.01)
+            self.spin_once()
             if time.monotonic() >= end:
                 return
 
-    def spin_until(self, condition: Callable[[], Any], what: str,
-                   timeout: float = TIMEOUT) -> Any:
+    def spin_until(self, condition: Callable[[], T], what: str, timeout: float = TIMEOUT) -> T:
+        """Spin until `condition()` is truthy; its value.
+
+        After `timeout` seconds, an AssertionError naming `what` (and the latest diagnostics,
+        if collected).
+        """
         deadline = time.monotonic() + timeout
-        while True:
-            result = condition()
-            if result:
-                return result
+        while not (result := condition()):
             if time.monotonic() > deadline:
-                raise AssertionError(f'timed out after {timeout:g} s waiting for {what}')
-            self.executor.spin_once(timeout_sec=0.01)
+                seen = '' if self._diagnostics is None else (
+                    f'; diagnostics {self._diagnostics.latest}')
+                raise AssertionError(f'timed out after {timeout:g} s waiting for {what}{seen}')
+            self.spin_once()
+        return result
+
+    def result(self, future: Future, what: str, timeout: float = TIMEOUT) -> Any:
+        """Spin until a service call or parameter request is answered; the answer."""
+        self.spin_until(future.done, what, timeout)
+        return future.result()
+
+    def spin_until_exit(self, process: Process, timeout: float) -> int:
+        """Spin while a process runs (it may need this node's answers); its exit code."""
+        self.spin_until(lambda: not process.running, f'{process.name} to exit', timeout)
+        return process.stop()
 
     def close(self) -> None:
         self.executor.shutdown()
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
-
-
-class NodeProcess:
-    """A console script started as its own process, its output in a log file."""
-
-    def __init__(self, executable: str, args: list[str], log_dir: Path) -> None:
-        self.log_path = log_dir / f'{executable}_{len(list(log_dir.iterdir()))}.log'
-        self._log = self.log_path.open('w')
-        self.proc = subprocess.Popen([str(BIN / executable), *args], stdout=self._log,
-                                     stderr=subprocess.STDOUT)
-
-    def output(self) -> str:
-        self._log.flush()
-        return self.log_path.read_text()
-
-    def stop(self, sig: int = signal.SIGINT, timeout: float = 10.0) -> int:
-        """Signal the process and wait for it; kill it if it hangs. Returns its exit code."""
-        if self.proc.poll() is None:
-            self.proc.send_signal(sig)
-            try:
-                self.proc.wait(timeout=timeout)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
-        self._log.close()
-        return self.proc.returncode

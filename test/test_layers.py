@@ -35,8 +35,10 @@ def module_name(path: Path, root: Path = PACKAGE) -> str:
 
 
 def imports(source: str, modules: Collection[str] = ()) -> Iterator[str]:
-    """Every module a source imports, at any depth; `from a import b` is `a.b` where that is
-    one of `modules`, else `a`."""
+    """Every module a source imports, at any depth.
+
+    `from a import b` is `a.b` where that is one of `modules`, else `a`.
+    """
     for node in ast.walk(ast.parse(source)):
         if isinstance(node, ast.Import):
             yield from (alias.name for alias in node.names)

@@ -1,6 +1,7 @@
-"""`colcon build` and `ros2 run` as on the truck: the package builds as ros.ament_python, every
-executable resolves the way `ros2 run` resolves it, and the controller starts with the
-installed params file.
+"""`colcon build` and `ros2 run` as on the truck.
+
+The package builds as ros.ament_python, every executable resolves the way `ros2 run` resolves
+it, and the controller starts with the installed params file.
 """
 from __future__ import annotations
 
@@ -8,15 +9,11 @@ import json
 import os
 from pathlib import Path
 import shutil
-import signal
-import subprocess
-import sys
-import time
 
+from process_harness import BIN, Processes, ros_args, run_tool
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-COLCON = Path(sys.executable).parent / 'colcon'
 EXECUTABLES = ['nav200_driver', 'configuration_controller', 'plc_bridge', 'plant_simulator',
                'send_goal', 'bag_record', 'bag_play', 'bringup']
 # What ros2cli does (ros2pkg get_executable_paths + ros2run get_executable_path).
@@ -35,24 +32,23 @@ print(json.dumps({'found': found, 'share': get_package_share_directory('forklift
 
 @pytest.fixture(scope='module')
 def workspace(tmp_path_factory) -> dict:
-    if not COLCON.exists():
+    if not (BIN / 'colcon').exists():
         pytest.skip('colcon is not installed')
     ws = tmp_path_factory.mktemp('ws')
     (ws / 'src').mkdir()
     (ws / 'src' / 'forklift_nav').symlink_to(ROOT)
-    listed = subprocess.run([str(COLCON), 'list', '--base-paths', 'src'], cwd=ws,
-                            capture_output=True, text=True, timeout=120)
+    listed = run_tool('colcon', 'list', '--base-paths', 'src', cwd=ws, timeout=120)
     assert '(ros.ament_python)' in listed.stdout, listed.stdout + listed.stderr
-    build = subprocess.run([str(COLCON), 'build', '--base-paths', 'src', '--build-base',
-                            str(ws / 'build'), '--install-base', str(ws / 'install')], cwd=ws,
-                           capture_output=True, text=True, timeout=300)
+    build = run_tool('colcon', 'build', '--base-paths', 'src', '--build-base',
+                     str(ws / 'build'), '--install-base', str(ws / 'install'), cwd=ws,
+                     timeout=300)
     assert build.returncode == 0, build.stdout + build.stderr
     install = ws / 'install' / 'forklift_nav'
     site = next(install.glob('lib/python3*/site-packages'))
     env = {**os.environ, 'AMENT_PREFIX_PATH': str(install),
            'PYTHONPATH': os.pathsep.join([str(site), os.environ.get('PYTHONPATH', '')])}
-    resolved = subprocess.run([sys.executable, '-c', RESOLVE, *EXECUTABLES], env=env,
-                              capture_output=True, text=True, timeout=60, check=True)
+    resolved = run_tool('-c', RESOLVE, *EXECUTABLES, env=env)
+    assert resolved.returncode == 0, resolved.stderr
     yield {'env': env, **json.loads(resolved.stdout)}
     shutil.rmtree(ws / 'build', ignore_errors=True)
 
@@ -65,19 +61,12 @@ def test_every_executable_resolves_as_ros2_run_finds_it(workspace):
 
 
 @pytest.mark.dds
-def test_the_controller_starts_from_the_install_with_the_shipped_params(workspace, tmp_path):
+def test_the_controller_starts_from_the_install_with_the_shipped_params(
+        workspace: dict, processes: Processes) -> None:
     (exe,) = workspace['found']['configuration_controller']
     params = Path(workspace['share']) / 'config' / 'forklift_nav.yaml'
-    log = tmp_path / 'controller.log'
-    with log.open('w') as out:
-        proc = subprocess.Popen([exe, '--ros-args', '--params-file', str(params)],
-                                env=workspace['env'], stdout=out, stderr=subprocess.STDOUT)
-        try:
-            deadline = time.monotonic() + 30.0
-            while 'waiting for' not in log.read_text() and time.monotonic() < deadline:
-                assert proc.poll() is None, log.read_text()
-                time.sleep(0.1)
-            assert 'robust law, k_v1=0.5, k_v2=5.0, T=0.1 s' in log.read_text()
-        finally:
-            proc.send_signal(signal.SIGINT)
-            assert proc.wait(timeout=10) == 0, log.read_text()
+    controller = processes.launch([exe, *ros_args(params_file=params)], env=workspace['env'])
+    controller.wait_until(lambda: 'waiting for' in controller.output(),
+                          'the controller to start', 30.0)
+    assert 'robust law, k_v1=0.5, k_v2=5.0, T=0.1 s' in controller.output()
+    assert controller.stop(timeout=10.0) == 0, controller.output()

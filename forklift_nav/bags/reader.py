@@ -30,8 +30,11 @@ def known_type(msgtype: str) -> bool:
 
 
 def message_class(msgtype: str) -> type:
-    """The rclpy message class of 'pkg/msg/Name' (rosidl_runtime_py is not in the wheels);
-    the only place here that imports ROS, on demand."""
+    """The rclpy message class of 'pkg/msg/Name'.
+
+    rosidl_runtime_py is not in the wheels; this is the only place of `bags` that imports
+    ROS, on demand.
+    """
     try:
         package, kind, name = msgtype.split('/')
         return getattr(importlib.import_module(f'{package}.{kind}'), name)

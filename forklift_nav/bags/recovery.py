@@ -58,8 +58,11 @@ class Recovered:
 
 
 def recover(path: Path | str) -> Recovered:
-    """Rebuild a bag whose recorder died: every complete message on disk, a new index and
-    `metadata.yaml`. The storage file is replaced only once the rebuilt one is complete."""
+    """Rebuild a bag whose recorder died from every complete message on disk.
+
+    It gets a new index and `metadata.yaml`; the storage file is replaced only once the
+    rebuilt one is complete.
+    """
     path = Path(path)
     if not path.is_dir():
         raise BagError(f'{path}: no such bag directory')

@@ -22,75 +22,41 @@ import yaml
 
 from forklift_nav.bags.cdr import decode_joint_state, decode_pose, JOINT_STATE, POSE
 from forklift_nav.bags.reader import BagError, find_topic, open_bag, read_messages, TYPESTORE
+from forklift_nav.core.drive_joints import DriveJoints, JointStateRefused
 from forklift_nav.core.geometry import quaternion_to_yaw
+from forklift_nav.core.parameters import CONTROLLER
 from forklift_nav.core.supervisor import Supervisor
-from forklift_nav.params.params_file import node_params
 
-NODE = 'configuration_controller'
 STATUS = 'diagnostic_msgs/msg/DiagnosticStatus'
 NAN = math.nan
-
-
-# --- parameters --------------------------------------------------------------------------
-
-def default_params() -> dict[str, Any]:
-    """The parameters the node starts with from the shipped params file."""
-    params = node_params(NODE)
-    params.setdefault('traction_joint', 'traction_joint')   # the node's own defaults
-    params.setdefault('steering_joint', 'steering_joint')
-    return params
-
-
-def _typed(name: str, value: Any, default: Any) -> Any:
-    """`value` as the parameter's type; ints pass for doubles (a params file's 1 for 1.0)."""
-    if isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
-        return float(value)
-    if type(value) is not type(default):
-        raise ValueError(f'parameter {name} must be a {type(default).__name__}, '
-                         f'not {value!r}')
-    return value
 
 
 def load_params(params_file: Path | None = None,
                 overrides: Sequence[str] = ()) -> tuple[dict[str, Any], dict[str, Any]]:
     """(all parameters, the ones changed from the shipped file) for a replay.
 
-    `params_file` is a ROS 2 params file (its `/**` and `configuration_controller`
-    sections); `overrides` are `name=value` (or `name:=value`) as after `-p`.
+    `params_file` is a ROS 2 params file (its sections for the `configuration_controller`);
+    `overrides` are `name=value` (or `name:=value`) as after `-p`. Every value goes through
+    the node's schema (`core.parameters.CONTROLLER`), as the node would take it.
     """
-    defaults = default_params()
-    params = dict(defaults)
-    if params_file is not None:
-        try:
-            from_file = node_params(NODE, params_file)
-        except (OSError, yaml.YAMLError, AttributeError) as exc:
-            raise ValueError(f'cannot read params file {params_file}: {exc}') from None
-        for name, value in from_file.items():
-            if name in defaults:          # the node ignores what it does not declare
-                params[name] = _typed(name, value, defaults[name])
+    defaults = CONTROLLER.resolve()
+    try:
+        params = CONTROLLER.resolve(params_file) if params_file is not None else dict(defaults)
+    except (OSError, yaml.YAMLError, AttributeError) as exc:
+        raise ValueError(f'cannot read params file {params_file}: {exc}') from None
     for item in overrides:
         name, sep, text = item.partition(':=') if ':=' in item else item.partition('=')
         if not sep or not name:
             raise ValueError(f'-p wants NAME=VALUE, not {item!r}')
-        if name not in defaults:
-            raise ValueError(f'{NODE} has no parameter {name!r}')
-        params[name] = _typed(name, yaml.safe_load(text), defaults[name])
+        try:
+            value = yaml.safe_load(text)
+        except yaml.YAMLError:
+            raise ValueError(f'-p {name}: {text!r} is not a value') from None
+        params.update(CONTROLLER.check({name: value}))
     Supervisor.from_params(params)        # refuse what the node would refuse
     changed = {k: v for k, v in params.items() if v != defaults[k]}
     return params, changed
 
-
-
-
-
-
-
-
-
-
-
-
-# --- replay ------------------------------------------------------------------------------
 
 @dataclass
 class Goal:
@@ -173,7 +139,7 @@ class _Replayer:
     def __init__(self, params: Mapping[str, Any], result: ReplayResult, start_ns: int) -> None:
         self.sup = Supervisor.from_params(params)
         self.period = float(params['period'])
-        self.joints = (params['steering_joint'], params['traction_joint'])
+        self.joints = DriveJoints.from_params(params)
         self.result = result
         self.start = start_ns * 1e-9
         self.next_tick: float | None = None
@@ -222,10 +188,11 @@ class _Replayer:
     def on_command(self, data: bytes, now: float) -> None:
         stamp, names, position, velocity = decode_joint_state(data)
         try:
-            delta = float(position[names.index(self.joints[0])])
-            omega = float(velocity[names.index(self.joints[1])])
-        except (ValueError, IndexError):
+            steer, traction = self.joints.locate(names, position, velocity)
+        except JointStateRefused:
             return                         # not a command of this controller's joints
+        # In the units sent (v_d / r_r), so that equal commands differ by exactly 0.
+        omega, delta = float(velocity[traction]), float(position[steer])
         self.result.recorded.setdefault(stamp, (omega, delta))
         self.result.recorded_t.setdefault(stamp, now - self.start)
 
@@ -256,7 +223,7 @@ def replay(bag: Path | str, params: Mapping[str, Any] | None = None,
            namespace: str | None = None,
            changed_params: Mapping[str, Any] | None = None) -> ReplayResult:
     """Run the bag's poses and goals through a Supervisor built from `params`."""
-    params = dict(params if params is not None else default_params())
+    params = dict(params if params is not None else CONTROLLER.resolve())
     reader = open_bag(bag)
     try:
         ns = _namespace(reader, namespace)
@@ -320,9 +287,5 @@ def summary(result: ReplayResult) -> str:
         lines.append(f'  goal {k}             ({g.x:.3f}, {g.y:.3f}, {g.theta:.3f}) at '
                      f'{g.t:.2f} s: {reached}{recorded}')
     return '\n'.join(lines)
-
-
-
-
 
 

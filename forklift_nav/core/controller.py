@@ -107,7 +107,7 @@ class ControllerConfig:
 
     @classmethod
     def from_params(cls, params: Mapping[str, Any], **overrides: Any) -> ControllerConfig:
-        """Build from flat parameters, as `config.node_params('configuration_controller')`.
+        """Build from flat parameters, as `core.parameters.CONTROLLER` gives them.
 
         `overrides` with the value None are ignored (unset command-line options).
         """

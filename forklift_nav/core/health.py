@@ -9,8 +9,12 @@ from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 import time
+from typing import Literal
 
 OK, WARN, ERROR, STALE = 0, 1, 2, 3   # diagnostic_msgs/DiagnosticStatus levels
+
+LogLevel = Literal['error', 'warn', 'info']
+LogLine = Callable[[LogLevel, str], None]   # a session's log lines, once per event
 
 
 @dataclass

@@ -17,9 +17,12 @@ from forklift_nav.core.control_laws import DriveCommand
 
 @dataclass(frozen=True)
 class Limits:
-    """|v| <= v_max [m/s], |dv/dt| <= a_max [m/s^2], |delta| <= delta_max [rad],
+    """The truck's limits.
+
+    |v| <= v_max [m/s], |dv/dt| <= a_max [m/s^2], |delta| <= delta_max [rad],
     |d delta/dt| <= delta_rate_max [rad/s], no speed at a steering error of
-    steering_error_max [rad], |dtheta/dt| <= turn_rate_max [rad/s] when turning in place."""
+    steering_error_max [rad], |dtheta/dt| <= turn_rate_max [rad/s] when turning in place.
+    """
 
     v_max: float
     a_max: float

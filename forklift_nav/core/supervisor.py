@@ -34,7 +34,7 @@ class SupervisorConfig:
 
     @classmethod
     def from_params(cls, params: Mapping[str, Any]) -> SupervisorConfig:
-        """From flat parameters, as `config.node_params('configuration_controller')`."""
+        """From flat parameters, as `core.parameters.CONTROLLER` gives them."""
         bounds = tuple(float(params[f'workspace.{k}']) for k in
                        ('x_min', 'x_max', 'y_min', 'y_max'))
         config = cls(frame_id=str(params['frame_id']),

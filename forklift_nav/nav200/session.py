@@ -1,24 +1,26 @@
 """`Nav200Session`: the NAV200 polling loop, no ROS.
 
-A worker thread owns the serial link, brings the device into positioning mode (again after
-any failure), polls one request at a time at `rate`, checks every reply and turns a good fix
-into the truck's O_b pose. Faults are counted in a `FaultLog` and announced once per episode.
-The node `forklift_nav.nodes.nav200_driver` wires it to ROS.
+A `Worker` thread (`forklift_nav.ports.worker`) owns the serial link, brings the device into
+positioning mode (again after any failure), polls one request at a time at `rate`, checks every
+reply and turns a good fix into the truck's O_b pose. Faults are counted in a `FaultLog` and
+announced once per episode. All its timing reads its injected `clock`, so a test can move
+time; `snapshot()` gives `forklift_nav.nav200.diagnostics` what it reports. The node
+`forklift_nav.nodes.nav200_driver` wires it to ROS; docs/nav200_driver.md has the rules.
 """
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 import math
-import threading
 import time
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 from forklift_nav import nav200
 from forklift_nav.core.geometry import Pose2D
-from forklift_nav.core.health import RateMeter
+from forklift_nav.core.health import LogLine, RateMeter
 from forklift_nav.nav200 import CorruptFrame, Position, Telegram
 from forklift_nav.ports.serial_link import SerialLink
+from forklift_nav.ports.worker import Worker
 
 SPEED_TELEGRAMS = ('Pv', 'Pw', 'PV')
 
@@ -28,10 +30,6 @@ NO_MOUNT = Pose2D(0.0, 0.0, 0.0)
 
 # A fault kind is announced at most this often, so a flapping link cannot flood the log.
 LOG_INTERVAL = 10.0
-
-
-# The link status turns from WARN to ERROR after this many failed requests in a row.
-FAILURES_FOR_ERROR = 3
 
 
 @dataclass(frozen=True)
@@ -49,6 +47,20 @@ class DriverConfig:
     omega_scale: float = nav200.OMEGA_COUNTS_PER_RAD_S
     feedback_timeout: float = 0.5
 
+    @classmethod
+    def from_params(cls, p: Mapping[str, Any]) -> DriverConfig:
+        """From the `nav200_driver`'s parameter values (`nav200.parameters`)."""
+        return cls(rate=p['rate'], timeout=p['timeout'], min_quality=p['min_quality'],
+                   layer=p['layer'], sliding_mean=p['sliding_mean'],
+                   mount=Pose2D(p['mount_x'], p['mount_y'], p['mount_yaw']),
+                   use_speed_input=p['use_speed_input'], speed_telegram=p['speed_telegram'],
+                   omega_scale=p['omega_scale'], feedback_timeout=p['feedback_timeout'])
+
+    @property
+    def setup(self) -> tuple[int, int]:
+        """What the positioning setup gives the device: (layer, sliding_mean)."""
+        return self.layer, self.sliding_mean
+
 
 class BodyVelocity(NamedTuple):
     """The truck's velocity at O_b in its own frame (m/s, rad/s) and when it was measured."""
@@ -56,7 +68,7 @@ class BodyVelocity(NamedTuple):
     vx: float
     vy: float
     omega: float
-    received: float  # time.monotonic()
+    received: float  # on the session's clock
 
 
 @dataclass(frozen=True)
@@ -68,22 +80,59 @@ class Fix:
     stamp: object  # whatever the session's stamp clock returns (an rclpy Time in the node)
 
 
+@dataclass(frozen=True)
+class SessionSnapshot:
+    """What `/diagnostics` needs, read at one moment; ages in s on the session's clock."""
+
+    state: str  # Nav200Session.DISCONNECTED, INITIALISING or POSITIONING
+    version: str  # 'a.b.c text' from SV/ST, '' until queried on this port opening
+    polls: int  # position requests sent
+    frames_ok: int  # frames with a good BCC
+    timeouts: int
+    bcc_errors: int
+    device_errors: int  # error telegrams
+    last_device_error: str
+    unexpected_replies: int
+    discarded_bytes: int  # not part of a good frame, or stale before a request
+    consecutive_failures: int
+    fixes: int  # published
+    invalid_fixes: int
+    low_quality_fixes: int
+    last_position: Position | None  # the last position reply, valid or not
+    last_fix_age: float | None  # since the last published fix; None before the first
+    rate: float  # published fixes per second over `rate_window`
+    rate_window: float
+    rate_events: int
+    # the serial link
+    connected: bool
+    bytes_rx: int
+    bytes_tx: int
+    opens: int
+    last_error: str
+    port_errors: int
+    # the speed input
+    feedback_messages: int
+    feedback_age: float | None  # None before the first feedback
+    feedback_errors: int  # feedback refused, or a speed that could not be sent
+    speed_requests: int
+    last_speed_sent: tuple[float, float, float | None] | None  # (vx, vy, omega) as sent
+
+
 class _Reply(NamedTuple):
     kind: str  # 'ok', 'error', 'timeout', 'bcc', 'port', 'stopped'
     telegram: Telegram | None = None
     stamp: object = None
 
 
-def drive_to_body_velocity(wheel_speed: float, steering: float, wheel_radius: float,
+def drive_to_body_velocity(v: float, steering: float,
                            wheelbase: float) -> tuple[float, float, float]:
     """O_b velocity (vx, vy, omega) of the truck from its steered drive wheel.
 
     The drive wheel sits `wheelbase` BEHIND O_b (the load-wheel axle midpoint, which cannot
-    slip sideways) and turns at `wheel_speed` rad/s, steered by `steering` rad (REP-103,
-    positive left). Its ground speed is v = wheel_speed * wheel_radius along the wheel, so
-    vx = v cos(steering), vy = 0 and omega = -(v / wheelbase) sin(steering).
+    slip sideways) and runs at the ground speed v [m/s] along itself, steered by `steering`
+    rad (REP-103, positive left), so vx = v cos(steering), vy = 0 and
+    omega = -(v / wheelbase) sin(steering).
     """
-    v = wheel_speed * wheel_radius
     return v * math.cos(steering), 0.0, -(v / wheelbase) * math.sin(steering)
 
 
@@ -91,145 +140,154 @@ class Nav200Session:
     """The NAV200 polling loop in a worker thread; see the module docstring.
 
     `on_fix` is called (from the worker) with each fix good enough to publish. `stamp_clock`
-    is read right after the read that completed a reply. `speed_source` returns the latest
-    measured `BodyVelocity` (or None). `log(level, message)` gets 'warn'/'info' lines.
+    is read right after the read that completed a reply. `log(level, message)` gets
+    'warn'/'info' lines. `clock` (monotonic seconds) times the poll schedule, the reply
+    timeouts, the fix and feedback ages and the log throttling; the link has its own for the
+    re-open back-off (`SerialLink`).
     """
 
     DISCONNECTED, INITIALISING, POSITIONING = 'disconnected', 'initialising', 'positioning'
 
     def __init__(self, link: SerialLink, config: DriverConfig, on_fix: Callable[[Fix], None],
                  *, stamp_clock: Callable[[], object] = time.time,
-                 speed_source: Callable[[], BodyVelocity | None] = lambda: None,
-                 log: Callable[[str, str], None] = lambda level, message: None,
+                 log: LogLine = lambda level, message: None,
                  clock: Callable[[], float] = time.monotonic) -> None:
-        self.link = link
-        self.faults = link.faults
-        self.config = config
+        self._link = link
+        self._faults = link.faults
+        self._config = config
         self._on_fix = on_fix
         self._stamp_clock = stamp_clock
-        self._speed_source = speed_source
         self._log = log
         self._clock = clock
+        self._worker = Worker(self._run, 'nav200-session')
         self._parser = nav200.StreamParser()
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
         self._announced: set[str] = set()
         self._last_warned: dict[str, float] = {}
         self._next_tick = 0.0
-        self._reinit = False
-        self.state = self.DISCONNECTED
-        self.initialised = False
-        self.version = ''
-        self.rate = RateMeter(window=2.0, clock=clock)
-        self.polls = 0
-        self.fixes = 0
-        self.invalid_fixes = 0
-        self.low_quality_fixes = 0
-        self.unexpected_replies = 0
-        self.flushed_bytes = 0
-        self.speed_requests = 0
-        self.consecutive_failures = 0
-        self.last_position: Position | None = None  # the last reply, valid or not
-        self.last_fix: Position | None = None  # the last published fix
-        self.last_fix_time: float | None = None
-        self.last_device_error = ''
-        self.last_speed_sent: tuple[float, float, float | None] | None = None
+        self._setup: tuple[int, int] | None = None  # the device's setup; None: set it up
+        self._state = self.DISCONNECTED
+        self._version = ''
+        self._rate = RateMeter(window=2.0, clock=clock)
+        self._polls = 0
+        self._fixes = 0
+        self._invalid_fixes = 0
+        self._low_quality_fixes = 0
+        self._unexpected_replies = 0
+        self._flushed_bytes = 0
+        self._speed_requests = 0
+        self._consecutive_failures = 0
+        self._last_position: Position | None = None
+        self._last_fix: Position | None = None
+        self._last_fix_time: float | None = None
+        self._last_device_error = ''
+        self._last_speed_sent: tuple[float, float, float | None] | None = None
+        self._feedback: BodyVelocity | None = None
+        self._feedback_messages = 0
 
-    # -- thread ---------------------------------------------------------------------------
+    # -- control, from any thread ---------------------------------------------------------
 
     def start(self) -> None:
         """Start the worker thread."""
-        if self._thread is None:
-            self._thread = threading.Thread(target=self._run, name='nav200-session',
-                                            daemon=True)
-            self._thread.start()
+        self._worker.start()
 
     def stop(self) -> None:
-        """Stop the worker and close the port."""
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=5.0)
-        self.link.close()
-
-    def request_reinit(self) -> None:
-        """Re-run the positioning setup before the next poll (e.g. the layer changed)."""
-        self._reinit = True
-
-    # -- counters for diagnostics ---------------------------------------------------------
+        """Stop the worker and close the port (for good: a session does not restart)."""
+        self._worker.stop()
+        self._link.close()
 
     @property
-    def timeouts(self) -> int:
-        """Requests that got no valid reply in time."""
-        return self.faults.count('timeout')
+    def config(self) -> DriverConfig:
+        """The settings in use."""
+        return self._config
 
-    @property
-    def bcc_errors(self) -> int:
-        """Frames that failed the BCC check."""
-        return self._parser.bcc_errors
+    def reconfigure(self, config: DriverConfig) -> None:
+        """Use `config` from the next poll slot; a new `setup` is given to the device first."""
+        self._config = config
 
-    @property
-    def device_errors(self) -> int:
-        """Error telegrams received."""
-        return self.faults.count('device_error')
+    def submit_feedback(self, vx: float, vy: float, omega: float) -> None:
+        """The truck's measured O_b velocity (m/s, rad/s, truck frame), measured now."""
+        self._feedback = BodyVelocity(vx, vy, omega, self._clock())
+        self._feedback_messages += 1
+        self._faults.clear('feedback')
 
-    @property
-    def frames_ok(self) -> int:
-        """Frames with a good BCC."""
-        return self._parser.frames
+    def reject_feedback(self, reason: str) -> None:
+        """Count a feedback message that could not be used (it starts a 'feedback' episode)."""
+        self._faults.record('feedback', reason)
 
-    @property
-    def discarded_bytes(self) -> int:
-        """Bytes that were not part of a good frame, or arrived before a request (stale)."""
-        return self._parser.discarded + self.flushed_bytes
+    def snapshot(self) -> SessionSnapshot:
+        """The state and counters for diagnostics, read now, ages from one clock reading.
 
-    # -- loop -----------------------------------------------------------------------------
+        The worker keeps running meanwhile, so two counters may be one poll apart.
+        """
+        now = self._clock()
+        link, faults, feedback = self._link, self._faults, self._feedback
+        return SessionSnapshot(
+            state=self._state, version=self._version, polls=self._polls,
+            frames_ok=self._parser.frames, timeouts=faults.count('timeout'),
+            bcc_errors=self._parser.bcc_errors, device_errors=faults.count('device_error'),
+            last_device_error=self._last_device_error,
+            unexpected_replies=self._unexpected_replies,
+            discarded_bytes=self._parser.discarded + self._flushed_bytes,
+            consecutive_failures=self._consecutive_failures, fixes=self._fixes,
+            invalid_fixes=self._invalid_fixes, low_quality_fixes=self._low_quality_fixes,
+            last_position=self._last_position,
+            last_fix_age=None if self._last_fix_time is None else now - self._last_fix_time,
+            rate=self._rate.rate(), rate_window=self._rate.window,
+            rate_events=self._rate.total, connected=link.is_open, bytes_rx=link.bytes_rx,
+            bytes_tx=link.bytes_tx, opens=link.opens, last_error=link.last_error,
+            port_errors=faults.count('port'), feedback_messages=self._feedback_messages,
+            feedback_age=None if feedback is None else now - feedback.received,
+            feedback_errors=faults.count('feedback'), speed_requests=self._speed_requests,
+            last_speed_sent=self._last_speed_sent)
+
+    # -- loop, in the worker --------------------------------------------------------------
 
     def _run(self) -> None:
-        while not self._stop.is_set():
+        while not self._worker.stopping:
             try:
                 self._cycle()
             except Exception as exc:  # a bug here must not silently end the driver's output
-                self.faults.record('internal', f'{type(exc).__name__}: {exc}')
-                self.link.close()
-                self._stop.wait(1.0)
+                self._faults.record('internal', f'{type(exc).__name__}: {exc}')
+                self._link.close()
+                self._worker.wait(1.0)
 
     def _cycle(self) -> None:
         """One poll slot: (re-)open, (re-)initialise if needed, then one position request."""
-        config = self.config
-        if not self.link.is_open:
-            self.state, self.initialised = self.DISCONNECTED, False
-            if not self.link.ensure_open():
+        if not self._link.is_open:
+            self._state, self._setup = self.DISCONNECTED, None
+            if not self._link.ensure_open():
                 self._announce()
-                self._stop.wait(0.05)
+                self._worker.wait(0.05)
                 return
-            self.version = ''
-        if not self._wait_tick(1.0 / config.rate):
+            self._version = ''
+        if not self._wait_tick(1.0 / self._config.rate):
             return
-        if self._reinit or not self.initialised:
-            self._reinit = False
-            self.state = self.INITIALISING
-            self.initialised = self._initialise(config)
-        if self.initialised:
-            self.state = self.POSITIONING
+        # Read after the wait, so that a config set meanwhile is the one set up and polled.
+        config = self._config
+        if self._setup != config.setup:
+            self._state = self.INITIALISING
+            self._setup = config.setup if self._initialise(config) else None
+        if self._setup is not None:
+            self._state = self.POSITIONING
             self._poll(config)
         self._announce()
 
     def _wait_tick(self, period: float) -> bool:
         """Wait for the next poll slot; False if stopped. A late slot restarts the schedule."""
         delay = self._next_tick - self._clock()
-        if delay > 0.0 and self._stop.wait(delay):
+        if delay > 0.0 and self._worker.wait(delay):
             return False
         now = self._clock()
         late = now - self._next_tick >= period
         self._next_tick = now + period if late else self._next_tick + period
-        return not self._stop.is_set()
+        return not self._worker.stopping
 
     def _initialise(self, config: DriverConfig) -> bool:
         """Standby first (the safe rule), version once per open, then positioning and layer."""
         if not self._expect(nav200.standby(), config):
             return False
-        if not self.version:
-            self.version = self._query_version(config)
+        if not self._version:
+            self._version = self._query_version(config)
         return (self._expect(nav200.positioning(config.sliding_mean), config)
                 and self._expect(nav200.select_layer(config.layer), config))
 
@@ -254,36 +312,36 @@ class Nav200Session:
     def _poll(self, config: DriverConfig) -> None:
         request = self._position_request(config)
         reply = self._transact(request, config.timeout)
-        self.polls += 1
+        self._polls += 1
         if reply.kind != 'ok':
             self._failed(request, reply, config)
             return
-        self.consecutive_failures = 0
+        self._consecutive_failures = 0
         for kind in ('timeout', 'bcc', 'device_error', 'internal'):
-            self.faults.clear(kind)
+            self._faults.clear(kind)
         position = nav200.decode_position(reply.telegram)
-        self.last_position = position
+        self._last_position = position
         if not position.is_valid:
-            self.invalid_fixes += 1
-            self.faults.record('no_fix', f'device has no valid fix (quality {position.quality})')
+            self._invalid_fixes += 1
+            self._faults.record('no_fix', f'device has no valid fix (quality {position.quality})')
             return
         if position.quality < config.min_quality:
-            self.low_quality_fixes += 1
-            self.faults.record('low_quality', f'fix quality {position.quality} is below '
-                                              f'min_quality {config.min_quality}')
+            self._low_quality_fixes += 1
+            self._faults.record('low_quality', f'fix quality {position.quality} is below '
+                                               f'min_quality {config.min_quality}')
             return
-        self.faults.clear('no_fix')
-        self.faults.clear('low_quality')
-        self.fixes += 1
-        self.rate.tick()
-        self.last_fix, self.last_fix_time = position, self._clock()
+        self._faults.clear('no_fix')
+        self._faults.clear('low_quality')
+        self._fixes += 1
+        self._rate.tick()
+        self._last_fix, self._last_fix_time = position, self._clock()
         self._on_fix(Fix(nav200.truck_pose(position.pose, config.mount), position, reply.stamp))
 
     def _position_request(self, config: DriverConfig) -> Telegram:
         """PP, or the configured speed telegram while fresh feedback is there."""
         if not config.use_speed_input:
             return nav200.get_position()
-        body = self._speed_source()
+        body = self._feedback
         if body is None or self._clock() - body.received > config.feedback_timeout:
             return nav200.get_position()
         vx, vy, omega = nav200.scanner_velocity(body.vx, body.vy, body.omega, config.mount)
@@ -297,44 +355,45 @@ class Nav200Session:
             else:
                 # PV wants the layer frame: rotate by the scanner's heading from the last
                 # published fix, and only while it is as fresh as the feedback has to be.
-                last = self.last_fix
-                if (last is None or self.last_fix_time is None
-                        or self._clock() - self.last_fix_time > config.feedback_timeout):
+                last = self._last_fix
+                if (last is None or self._last_fix_time is None
+                        or self._clock() - self._last_fix_time > config.feedback_timeout):
                     return nav200.get_position()
                 vx, vy = nav200.rotate(vx, vy, last.theta)
                 request = nav200.get_position_with_speed(vx, vy, omega, absolute=True,
                                                          omega_scale=config.omega_scale)
         except nav200.ProtocolError as exc:
-            self.faults.record('feedback', f'speed not sent: {exc}')
+            self._faults.record('feedback', f'speed not sent: {exc}')
             return nav200.get_position()
-        self.speed_requests += 1
-        self.last_speed_sent = (vx, vy, omega)
+        self._speed_requests += 1
+        self._last_speed_sent = (vx, vy, omega)
         return request
 
     def _transact(self, request: Telegram, timeout: float) -> _Reply:
         """Send one request and wait for its reply (or an error telegram) up to `timeout`."""
         # A late reply to an earlier request must never pass for the answer to this one.
-        self.flushed_bytes += len(self.link.read_available())
+        self._flushed_bytes += len(self._link.read_available())
         self._parser.reset()
-        if not self.link.write(request.encode()):
+        if not self._link.write(request.encode()):
             return _Reply('port')
         expected = nav200.reply_code(request.code)
         expected_length = nav200.REPLY_LENGTHS.get(expected)
         deadline = self._clock() + timeout
-        while not self._stop.is_set():
+        while not self._worker.stopping:
             remaining = deadline - self._clock()
             if remaining <= 0.0:
                 return _Reply('timeout')
-            readable = self.link.wait_readable(min(remaining, 0.1))
-            data = self.link.read_available() if readable else b''
-            if not self.link.is_open:
+            # The wake descriptor ends the wait at once when the session is stopped.
+            readable = self._link.wait_readable(min(remaining, 0.1), self._worker.wake_fd)
+            data = self._link.read_available() if readable else b''
+            if not self._link.is_open:
                 return _Reply('port')
             if not data:
                 continue
             stamp = self._stamp_clock()
             for item in self._parser.feed(data):
                 if isinstance(item, CorruptFrame):
-                    self.faults.record('bcc', f'bad BCC in {item.raw.hex(" ")}')
+                    self._faults.record('bcc', f'bad BCC in {item.raw.hex(" ")}')
                     # Header and length of the awaited reply (or of an error telegram): this
                     # was it, corrupted; no point waiting for the timeout.
                     if ((item.code == expected and len(item.raw) == expected_length)
@@ -345,28 +404,28 @@ class Nav200Session:
                 elif nav200.is_reply_to(request, item):
                     return _Reply('ok', item, stamp)
                 else:
-                    self.unexpected_replies += 1
+                    self._unexpected_replies += 1
         return _Reply('stopped')
 
     def _failed(self, request: Telegram, reply: _Reply, config: DriverConfig) -> None:
         """Account for a failed request; the next cycle starts over from standby."""
         if reply.kind == 'stopped':
             return
-        self.initialised = False
-        self.consecutive_failures += 1
+        self._setup = None
+        self._consecutive_failures += 1
         if reply.kind == 'timeout':
-            self.faults.record('timeout', f'no reply to {request.code} within '
-                                          f'{config.timeout:g} s')
+            self._faults.record('timeout', f'no reply to {request.code} within '
+                                           f'{config.timeout:g} s')
         elif reply.kind == 'error':
             error = nav200.decode_error(reply.telegram)
-            self.last_device_error = error.describe()
-            self.faults.record('device_error', self.last_device_error)
+            self._last_device_error = error.describe()
+            self._faults.record('device_error', self._last_device_error)
         # 'bcc' was recorded per frame and 'port' by the link.
 
     def _announce(self) -> None:
         """Log each fault episode once when it starts and once when it ends."""
         now = self._clock()
-        active = dict(list(self.faults.active.items()))
+        active = dict(list(self._faults.active.items()))
         for kind, message in active.items():
             if kind in self._announced:
                 continue
@@ -378,5 +437,3 @@ class Nav200Session:
         for kind in sorted(self._announced - active.keys()):
             self._announced.discard(kind)
             self._log('info', f'{kind}: recovered')
-
-

@@ -1,5 +1,7 @@
-"""`bag_play BAG [--rate R] [--loop] [--topics T ...] [--start-offset S] [--clock [HZ]]
-[--wait-for-subscribers] [--ros-args ...]`.
+"""`bag_play`: a rosbag2's messages published on their topics, with their timing.
+
+    bag_play BAG [--rate R] [--loop] [--topics T ...] [--start-offset S] [--clock [HZ]]
+        [--wait-for-subscribers] [--ros-args ...]
 
 Publishes a rosbag2's messages on their topics with the original timing, where there is no
 `ros2 bag play`; e.g. a recorded NAV200 `pose` stream into a live `configuration_controller`:
@@ -124,8 +126,10 @@ class Player:
                                        f'{timeout:g} s; playing anyway')
 
     def play_once(self) -> int:
-        """Publish the bag once, in time order, with the bag's timing divided by the rate;
-        returns how many messages that was."""
+        """Publish the bag once, in time order, with its timing divided by the rate.
+
+        Returns how many messages that was.
+        """
         before = self.published
         wall0 = time.monotonic()
         next_clock = 0.0               # wall seconds after wall0 of the next /clock

@@ -20,12 +20,6 @@ from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
-from rcl_interfaces.msg import (
-    FloatingPointRange,
-    IntegerRange,
-    ParameterDescriptor,
-    SetParametersResult,
-)
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data, QoSProfile
@@ -34,86 +28,28 @@ from std_srvs.srv import Trigger
 
 from forklift_nav.core.control_laws import DriveCommand
 from forklift_nav.core.controller import ControllerConfig
+from forklift_nav.core.drive_joints import DriveJoints
 from forklift_nav.core.health import ERROR, HealthReport, OK, WARN
+from forklift_nav.core.parameters import CONTROLLER
 from forklift_nav.core.supervisor import Report, Supervisor, SupervisorConfig
-from forklift_nav.params.params_file import node_params
 from forklift_nav.ros import diagnostics
+from forklift_nav.ros.messages import drive_command_message
 from forklift_nav.ros.node_main import run_node
+from forklift_nav.ros.parameters import declare, ParameterGuard
 
-NODE = 'configuration_controller'
-# name: (description, lower bound, upper bound); bounds None = not a number parameter.
-DESCRIPTIONS: dict[str, tuple[str, float | None, float | None]] = {
-    'law': ('robust (79)-(85) or nominal (51)-(55)', None, None),
-    'period': ('T [s], the pose period the gain condition is checked against', 0.01, 1.0),
-    'k_v1': ('k_v1 [1/s] of (44)', 0.0, 10.0),
-    'k_v2': ('k_v2 [1/s] of (45); 2 k_v1 < k_v2 < 1/T', 0.0, 100.0),
-    'k_v3': ('k_v3 [m/s], bound of the robust term (74)-(75)', 0.0, 2.0),
-    'epsilon': ('epsilon [1/s], boundary layer of (74)-(75)', 0.0, 1.0),
-    'k_bar': ('bound of the modelling errors; 2 k_bar < 2 k_v1', 0.0, 10.0),
-    'k_theta': ('heading gain [1/s] when turning in place; k_theta T < 1', 0.0, 100.0),
-    'phi_max': ("|phi| saturation in alpha'", 0.0, 1e9),
-    'xy_tolerance': ('goal reached: position [m]', 0.0, 1.0),
-    'yaw_tolerance': ('goal reached: heading [rad]', 0.0, 1.0),
-    'settle_time': ('the pose is held within the tolerance this long [s]', 0.0, 10.0),
-    'final_radius': ('below it the laws give way to the final approach [m]; 0: laws only',
-                     0.0, 10.0),
-    'hold_samples': ('poses averaged while standing in the final approach', 1, 100),
-    'approach_speed': ('speed of the straight final approach [m/s]', 0.0, 2.0),
-    'direction_hysteresis': ('|alpha| past pi/2 before the direction flips [rad]', 0.0, 1.5),
-    'direction_confirm': ('samples past the hysteresis before the direction flips', 1, 100),
-    'escape_speed': ('v_epsilon of Remark 2 [m/s]', 0.0, 1.0),
-    'escape_time': ('t_epsilon of Remark 2 [s]', 0.0, 10.0),
-    'progress_timeout': ('without rho falling 10 %, fall back to turn-drive-turn [s]',
-                         0.0, 600.0),
-    'frame_id': ('frame of poses and goals; goals in other frames are refused', None, None),
-    'pose_timeout': ('no pose for this long: stop and report a fault [s]', 0.0, 10.0),
-    'jump_margin': ('a pose further than v_max dt 1.5 + this from the last: stop [m]',
-                    0.0, 10.0),
-    'workspace.x_min': ('goals with x below are refused [m]', -1e6, 1e6),
-    'workspace.x_max': ('goals with x above are refused [m]', -1e6, 1e6),
-    'workspace.y_min': ('goals with y below are refused [m]', -1e6, 1e6),
-    'workspace.y_max': ('goals with y above are refused [m]', -1e6, 1e6),
-    'truck.wheelbase': ('l [m], O_b to the drive wheel', 0.1, 10.0),
-    'truck.wheel_radius': ('r_r [m] of the drive wheel', 0.01, 1.0),
-    'limits.v_max': ('|v| limit [m/s]', 0.0, 10.0),
-    'limits.a_max': ('|dv/dt| limit [m/s^2]', 0.0, 1000.0),
-    'limits.delta_max': ('|delta| limit [rad]', 0.0, 1.5718),
-    'limits.delta_rate_max': ('|d delta/dt| limit [rad/s]', 0.0, 1000.0),
-    'limits.steering_error_max': ('no wheel speed while the wheel is this far off [rad]',
-                                  0.0, 1.5708),
-    'limits.turn_rate_max': ('|dtheta/dt| when turning in place [rad/s]', 0.0, 10.0),
-    'traction_joint': ('joint name of the drive wheel in drive_command', None, None),
-    'steering_joint': ('joint name of the steering in drive_command', None, None),
-}
 LEVELS = {'ok': OK, 'warn': WARN, 'error': ERROR}
-
-
-def _descriptor(name: str, default: Any) -> ParameterDescriptor:
-    text, lo, hi = DESCRIPTIONS[name]
-    descriptor = ParameterDescriptor(description=text, read_only=name == 'frame_id')
-    if isinstance(default, float):
-        descriptor.floating_point_range = [FloatingPointRange(from_value=float(lo),
-                                                              to_value=float(hi))]
-    elif isinstance(default, int) and not isinstance(default, bool):
-        descriptor.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi))]
-    return descriptor
 
 
 class ConfigurationControllerNode(Node):
     """The thin ROS shell around `Supervisor` and `ConfigurationController`."""
 
     def __init__(self) -> None:
-        super().__init__(NODE)
-        defaults = {k: v for k, v in node_params(NODE).items() if k in DESCRIPTIONS}
-        defaults.setdefault('traction_joint', 'traction_joint')
-        defaults.setdefault('steering_joint', 'steering_joint')
-        for name, default in defaults.items():
-            self.declare_parameter(name, default, _descriptor(name, default))
-        self._params = {name: self.get_parameter(name).value for name in defaults}
-        self.supervisor = Supervisor.from_params(self._params)
+        super().__init__(CONTROLLER.node)
+        values = declare(self, CONTROLLER)
+        self.supervisor = Supervisor.from_params(values)
+        self._guard = ParameterGuard(self, CONTROLLER, values, Supervisor.from_params,
+                                     self._apply)
         self._last_refusal = ''
-        self.add_on_set_parameters_callback(self._validate)
-        self.add_post_set_parameters_callback(self._apply)
 
         self._command_pub = self.create_publisher(JointState, 'drive_command', 10)
         self._status_pub = self.create_publisher(DiagnosticStatus, 'controller_status', 10)
@@ -129,25 +65,13 @@ class ConfigurationControllerNode(Node):
 
     # --- parameters ----------------------------------------------------------------------
 
-    def _candidate(self, changes: list[Parameter]) -> dict[str, Any]:
-        return {**self._params, **{p.name: p.value for p in changes}}
+    @property
+    def _params(self) -> dict[str, Any]:
+        return self._guard.values
 
-    def _validate(self, changes: list[Parameter]) -> SetParametersResult:
-        try:
-            params = self._candidate(changes)
-            ControllerConfig.from_params(params)
-            SupervisorConfig.from_params(params)
-        except (ValueError, KeyError, TypeError) as exc:
-            self.get_logger().warning(f'parameter change refused: {exc}')
-            return SetParametersResult(successful=False, reason=str(exc))
-        return SetParametersResult(successful=True)
-
-    def _apply(self, changes: list[Parameter]) -> None:
-        self._params = self._candidate(changes)
-        self.supervisor.controller.reconfigure(ControllerConfig.from_params(self._params))
-        self.supervisor.config = SupervisorConfig.from_params(self._params)
-        self.get_logger().info('parameters changed: ' + ', '.join(
-            f'{p.name}={p.value}' for p in changes))
+    def _apply(self, values: dict[str, Any], _changes: list[Parameter]) -> None:
+        self.supervisor.controller.reconfigure(ControllerConfig.from_params(values))
+        self.supervisor.config = SupervisorConfig.from_params(values)
 
     # --- messages ------------------------------------------------------------------------
 
@@ -205,13 +129,8 @@ class ConfigurationControllerNode(Node):
         return response
 
     def _publish_command(self, command: DriveCommand, stamp: Any) -> None:
-        msg = JointState()
-        msg.header.stamp = stamp
-        msg.header.frame_id = 'base_link'
-        msg.name = [self._params['steering_joint'], self._params['traction_joint']]
-        msg.position = [command.delta, math.nan]
-        msg.velocity = [math.nan, command.v / self._params['truck.wheel_radius']]
-        self._command_pub.publish(msg)
+        self._command_pub.publish(drive_command_message(DriveJoints.from_params(self._params),
+                                                        command.v, command.delta, stamp))
 
     # --- status --------------------------------------------------------------------------
 
@@ -249,7 +168,7 @@ class ConfigurationControllerNode(Node):
 def main(args: list[str] | None = None) -> int:
     """Entry point of `ros2 run forklift_nav configuration_controller`."""
     return run_node(ConfigurationControllerNode, args, ConfigurationControllerNode.stop_truck,
-                    name=NODE)
+                    name=CONTROLLER.node)
 
 
 if __name__ == '__main__':

@@ -16,14 +16,12 @@ emulated serial cables, for fault drills.
 """
 from __future__ import annotations
 
-import math
 from pathlib import Path
 import threading
 import time
 
 from geometry_msgs.msg import PoseStamped
 import numpy as np
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.qos import qos_profile_system_default, QoSProfile
 from rclpy.time import Time
@@ -31,50 +29,28 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
 
+from forklift_nav.core.drive_joints import DriveJoints, DriveState, JointStateRefused
 from forklift_nav.core.geometry import Pose2D, yaw_to_quaternion
 from forklift_nav.core.health import HealthReport, OK
 from forklift_nav.nav200.emulator import Nav200Emulator
 from forklift_nav.plc.emulator import PlcEmulator
 from forklift_nav.ros import diagnostics
+from forklift_nav.ros.messages import drive_feedback_message, read_drive_command
 from forklift_nav.ros.node_main import run_node
+from forklift_nav.ros.parameters import declare
+from forklift_nav.sim.parameters import PLANT_SIMULATOR
 from forklift_nav.sim.plant import Actuators, Body, PlantParams
-
-PARAMETERS: dict[str, tuple[object, str]] = {
-    'mode': ('hardware', 'hardware: NAV200 and PLC emulators on ptys; direct: topics + /clock'),
-    'start.x': (0.0, 'start pose of O_b [m]'),
-    'start.y': (0.0, 'start pose of O_b [m]'),
-    'start.theta': (0.0, 'start heading [rad]'),
-    'noise': (True, 'bounded uniform pose noise of Section 5.1 on the NAV200 readings'),
-    'slip': (True, 'slip angle -0.1 sgn(dtheta/dt) at O_b'),
-    'seed': (0, 'seed of the pose noise'),
-    'nav200_link': ('/tmp/forklift_nav/nav200', 'stable path of the NAV200 pty (hardware)'),
-    'plc_link': ('/tmp/forklift_nav/plc', 'stable path of the PLC pty (hardware)'),
-    'mount_x': (0.0, 'NAV200 head x from O_b [m], as the driver is told'),
-    'mount_y': (0.0, 'NAV200 head y from O_b [m]'),
-    'mount_yaw': (0.0, 'NAV200 head yaw [rad]'),
-    'true_pose_rate': (20.0, 'rate of sim/true_pose [Hz]'),
-    'time_scale': (1.0, 'direct mode: simulated seconds per wall second'),
-    'pose_rate': (10.0, 'direct mode: rate of pose [Hz]'),
-    'command_timeout': (0.3, 'direct mode: drive_command older than this: zero speed [s]'),
-    'truck.wheel_radius': (0.15, 'r_r [m]: drive_command velocity is v_d / r_r'),
-    'traction_joint': ('traction_joint', 'joint name of the drive wheel'),
-    'steering_joint': ('steering_joint', 'joint name of the steering'),
-}
 
 
 class PlantSimulator(Node):
     """The truck body and actuators, wired to emulators (hardware) or topics (direct)."""
 
     def __init__(self) -> None:
-        super().__init__('plant_simulator')
-        for name, (default, text) in PARAMETERS.items():
-            self.declare_parameter(name, default, ParameterDescriptor(
-                description=text, read_only=True))
-        p = {name: self.get_parameter(name).value for name in PARAMETERS}
-        if p['mode'] not in ('hardware', 'direct'):
-            raise ValueError(f"mode must be 'hardware' or 'direct', not {p['mode']!r}")
+        super().__init__(PLANT_SIMULATOR.node)
+        p = declare(self, PLANT_SIMULATOR)
         self.p = p
-        self.plant = PlantParams.from_config()
+        self._joints = DriveJoints.from_params(p)
+        self.plant = PlantParams.from_params(p)
         self.actuators = Actuators(self.plant)
         self.body = Body(self.plant, float(p['start.x']), float(p['start.y']),
                          float(p['start.theta']), slip=bool(p['slip']))
@@ -168,16 +144,12 @@ class PlantSimulator(Node):
             f"({p['start.x']}, {p['start.y']}, {p['start.theta']})")
 
     def _on_command(self, msg: JointState) -> None:
-        p = self.p
         try:
-            delta = msg.position[msg.name.index(p['steering_joint'])]
-            omega = msg.velocity[msg.name.index(p['traction_joint'])]
-        except (ValueError, IndexError):
-            self.get_logger().warning('drive_command without the joints', once=True)
+            self._command = read_drive_command(self._joints, msg)
+        except JointStateRefused as exc:
+            self.get_logger().warning(f'drive_command refused: {exc}', once=True)
             return
-        if math.isfinite(delta) and math.isfinite(omega):
-            self._command = (omega * p['truck.wheel_radius'], delta)
-            self._command_ns = self._sim_ns
+        self._command_ns = self._sim_ns
 
     def _run_direct(self, wall_period: float) -> None:
         step_ns = round(self.plant.inner_period * 1e9)
@@ -197,12 +169,10 @@ class PlantSimulator(Node):
             time.sleep(max(0.0, next_wall - time.monotonic()))
 
     def _publish_feedback(self) -> None:
-        a, p = self.actuators, self.p
-        msg = JointState(name=[p['steering_joint'], p['traction_joint']],
-                         position=[a.delta, a.wheel_angle],
-                         velocity=[a.delta_rate, a.v / p['truck.wheel_radius']])
-        msg.header.stamp = self._stamp()
-        self._feedback_pub.publish(msg)
+        a = self.actuators
+        self._feedback_pub.publish(drive_feedback_message(
+            self._joints, DriveState(a.v, a.delta, a.delta_rate, a.wheel_angle),
+            self._stamp()))
 
     # --- both --------------------------------------------------------------------------
 

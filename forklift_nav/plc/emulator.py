@@ -21,7 +21,7 @@ import threading
 import time
 from typing import Any
 
-from forklift_nav.params.params_file import node_params
+from forklift_nav.plc.parameters import PLC_BRIDGE
 from forklift_nav.plc.protocol import (
     ANGLE_SCALE,
     CommandFrame,
@@ -68,8 +68,8 @@ class PlcConfig:
 
     @classmethod
     def from_config(cls, path: Path | str | None = None) -> PlcConfig:
-        """The values the bridge gets from the params file, so both ends agree."""
-        p = node_params('plc_bridge', path)
+        """The values the bridge gets from a params file, so that both ends agree."""
+        p = PLC_BRIDGE.resolve(path)
         return cls(float(p['limits.v_max']), float(p['limits.delta_max']),
                    float(p['encoder.drive_counts_per_rev']),
                    float(p['encoder.steer_counts_per_rad']))

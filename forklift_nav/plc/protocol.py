@@ -217,22 +217,27 @@ class Feedback:
 
     @property
     def enabled(self) -> bool:
+        """The PLC drives: ENABLE is on and accepted."""
         return bool(self.status & _ENABLED)
 
     @property
     def estop(self) -> bool:
+        """The emergency stop is pressed."""
         return bool(self.status & _ESTOP)
 
     @property
     def manual(self) -> bool:
+        """The truck is in manual mode."""
         return bool(self.status & _MANUAL)
 
     @property
     def faulted(self) -> bool:
+        """A drive fault is latched (see `fault`)."""
         return bool(self.status & _FAULT)
 
     @property
     def watchdog(self) -> bool:
+        """The PLC watchdog tripped: no valid command frame for 200 ms."""
         return bool(self.status & _WATCHDOG)
 
 

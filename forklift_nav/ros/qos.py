@@ -49,8 +49,10 @@ def _ros_duration(value: QosTime) -> Duration:
 
 
 def to_ros_qos(qos: Qos) -> QoSProfile:
-    """A recorded QoS as an rclpy profile; values the graph reports as unknown fall back to
-    the system default."""
+    """A recorded QoS as an rclpy profile.
+
+    Values the graph reports as unknown fall back to the system default.
+    """
     def policy(enum: type, value: object, allowed: Sequence[str]) -> object:
         name = getattr(value, 'name', '')
         return enum[name] if name in allowed else enum.SYSTEM_DEFAULT

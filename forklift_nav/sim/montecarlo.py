@@ -24,7 +24,7 @@ Case = tuple[tuple[float, float, float], tuple[float, float, float]]
 
 
 def random_cases(n: int, seed: int = 0, half_width: float = 5.0) -> list[Case]:
-    """n start/goal pairs, positions uniform in a square of +-half_width m, any headings."""
+    """N start/goal pairs, positions uniform in a square of +-half_width m, any headings."""
     rng = np.random.default_rng(seed)
     cases = []
     for _ in range(n):

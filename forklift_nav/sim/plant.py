@@ -13,6 +13,7 @@ Carlo): the equations are written once against a small math namespace `xp`.
 """
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, fields
 import math
 from pathlib import Path
@@ -20,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from forklift_nav.params.params_file import node_params
+from forklift_nav.sim.parameters import PLANT_SIMULATOR
 
 
 class _ScalarMath:
@@ -99,8 +100,12 @@ class PlantParams:
 
     @classmethod
     def from_config(cls, path: Path | str | None = None, **overrides: Any) -> PlantParams:
-        """Values of the `plant_simulator` section of the params file, then `overrides`."""
-        params = node_params('plant_simulator', path)
+        """The values a params file gives the `plant_simulator`, then `overrides`."""
+        return cls.from_params(PLANT_SIMULATOR.resolve(path), **overrides)
+
+    @classmethod
+    def from_params(cls, params: Mapping[str, Any], **overrides: Any) -> PlantParams:
+        """From the `plant.*` and `truck.*` values of the `plant_simulator`, then `overrides`."""
         names = {f.name for f in fields(cls)}
         values = {k.split('.', 1)[-1]: float(v) for k, v in params.items()
                   if k.split('.', 1)[-1] in names}
@@ -109,7 +114,7 @@ class PlantParams:
 
     @property
     def inner_period(self) -> float:
-        """h [s], one step of the PLC's loop."""
+        """H [s], one step of the PLC's loop."""
         return 1.0 / self.inner_rate
 
 

@@ -17,7 +17,7 @@ from typing import Any
 
 from forklift_nav.core.controller import ConfigurationController, ControllerConfig, Mode
 from forklift_nav.core.geometry import Pose2D, wrap_angle
-from forklift_nav.params.params_file import node_params
+from forklift_nav.core.parameters import CONTROLLER
 from forklift_nav.sim.baselines import BASELINE_LAWS
 from forklift_nav.sim.plant import PlantParams, Truck
 
@@ -75,7 +75,7 @@ class ScenarioResult:
 def make_controller(law: str, params_file: Path | str | None = None,
                     **overrides: Any) -> Any:
     """The controller for `law`: ours (robust or nominal) or one of the peers' baselines."""
-    params = node_params('configuration_controller', params_file)
+    params = CONTROLLER.resolve(params_file)
     if law in BASELINE_LAWS:
         return BASELINE_LAWS[law](ControllerConfig.from_params(params, **overrides))
     config = ControllerConfig.from_params({**params, 'law': law}, **overrides)

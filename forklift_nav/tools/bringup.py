@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Sequence
+import contextlib
 from datetime import datetime
 import math
 from pathlib import Path
@@ -35,21 +36,28 @@ from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 import yaml
 
+from forklift_nav.core.drive_joints import DriveJoints, JointStateRefused
 from forklift_nav.core.geometry import quaternion_to_yaw, wrap_angle
-from forklift_nav.params.params_file import default_params_file, node_params
+from forklift_nav.core.parameters import CONTROLLER
+from forklift_nav.params.params_file import default_params_file
+from forklift_nav.ros.messages import read_drive_command, read_drive_feedback
 from forklift_nav.ros.node_main import stop_on_signals
 from forklift_nav.sim.scenario import ScenarioResult, Trace
 from forklift_nav.tools.send_goal import goal_message
 
 
 def executables_dir() -> Path:
-    """Where the package's executables are: beside this one (colcon's lib/forklift_nav, or
-    the venv's bin), else beside the interpreter."""
+    """Where the package's executables are.
+
+    Beside this one (colcon's lib/forklift_nav, or the venv's bin), else beside the
+    interpreter.
+    """
     beside = Path(sys.argv[0]).resolve().parent
     return beside if (beside / 'plant_simulator').exists() else Path(sys.executable).parent
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The command line of `bringup`."""
     parser = argparse.ArgumentParser(prog='bringup', description=__doc__.splitlines()[0])
     parser.add_argument('--params-file', type=Path, default=None)
     parser.add_argument('--namespace', default='', help='e.g. /truck1')
@@ -128,6 +136,7 @@ class Graph:
         return [name for name, p in self.procs if p.poll() is not None]
 
     def stop(self) -> None:
+        """Stop the nodes in a safe order: controller, bridge, recorder, driver, simulator."""
         # The recorder goes after the controller and the bridge, so that their last zero
         # command is in the bag.
         order = ['configuration_controller', 'plc_bridge', 'bag_record', 'nav200_driver',
@@ -146,10 +155,10 @@ class Graph:
 class Observer:
     """Watches the graph's topics: poses, commands, feedback, the truth and the status."""
 
-    def __init__(self, node: Node, ns: str, wheel_radius: float) -> None:
+    def __init__(self, node: Node, ns: str, joints: DriveJoints) -> None:
         prefix = f'{ns.rstrip("/")}/' if ns else ''
         self.node = node
-        self.wheel_radius = wheel_radius
+        self.joints = joints
         self.trace = Trace()
         self.status: DiagnosticStatus | None = None
         self.modes_seen: set[str] = set()
@@ -192,23 +201,29 @@ class Observer:
         self.true_pose = self._pose(msg)
 
     def _on_command(self, msg: JointState) -> None:
-        self.command = (msg.velocity[1] * self.wheel_radius, msg.position[0])
+        with contextlib.suppress(JointStateRefused):      # the bridge reports refusals
+            self.command = read_drive_command(self.joints, msg)
 
     def _on_feedback(self, msg: JointState) -> None:
-        self.feedback = (msg.velocity[1] * self.wheel_radius, msg.position[0])
+        with contextlib.suppress(JointStateRefused):
+            state = read_drive_feedback(self.joints, msg)
+            self.feedback = (state.v, state.delta)
 
     def _on_status(self, msg: DiagnosticStatus) -> None:
         self.status = msg
         self.modes_seen.add(self.values()['mode'])
 
     def values(self) -> dict[str, str]:
+        """The key values of the last controller_status."""
         return {kv.key: kv.value for kv in self.status.values} if self.status else {}
 
 
 def drive_to_goal(node: Node, graph: Graph, observer: Observer, args: argparse.Namespace,
                   stop: threading.Event) -> int:
-    """Send the goal once poses flow; 0 once it is reached, 1 on a fault, refusal or timeout,
-    130 on Ctrl-C."""
+    """Send the goal once poses flow and wait for the outcome.
+
+    Returns 0 once it is reached, 1 on a fault, refusal or timeout, 130 on Ctrl-C.
+    """
     deadline = time.monotonic() + 30.0
     while observer.pose is None or observer.goal_pub.get_subscription_count() == 0:
         if stop.is_set():
@@ -243,6 +258,7 @@ def drive_to_goal(node: Node, graph: Graph, observer: Observer, args: argparse.N
 
 
 def report(observer: Observer, args: argparse.Namespace) -> int:
+    """Print the final errors (and draw the plot); the exit code of the run."""
     gx, gy, gtheta = args.goal
     values = observer.values()
     x, y, theta = observer.true_pose or observer._pose(observer.pose)
@@ -270,8 +286,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     stop = stop_on_signals()
     node = rclpy.create_node('bringup')
-    wheel_radius = node_params('configuration_controller', args.params_file)['truck.wheel_radius']
-    observer = Observer(node, args.namespace, wheel_radius)
+    joints = DriveJoints.from_params(CONTROLLER.resolve(args.params_file))
+    observer = Observer(node, args.namespace, joints)
     graph = None
     try:
         graph = Graph(args)

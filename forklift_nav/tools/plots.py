@@ -73,8 +73,10 @@ def plot_runs(results: Sequence[ScenarioResult], path: Path | str,
 
 
 def plot_replay(result: ReplayResult, path: Path | str, title: str = '') -> None:
-    """An offline replay of a bag: path, rho/alpha/phi, v_d and delta_d over time, with the
-    recorded commands dashed."""
+    """Draw an offline replay of a bag.
+
+    The path, rho/alpha/phi, v_d and delta_d over time, with the recorded commands dashed.
+    """
     fig, axes = plt.subplots(2, 2, figsize=(11, 8))
     ax_xy, ax_nav, ax_v, ax_delta = axes.ravel()
     ax_xy.plot([p[0] for p in result.poses], [p[1] for p in result.poses], lw=1.0,

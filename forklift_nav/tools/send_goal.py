@@ -25,6 +25,7 @@ from forklift_nav.core.geometry import yaw_to_quaternion
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The command line of `send_goal`."""
     parser = argparse.ArgumentParser(prog='send_goal', description=__doc__.splitlines()[0])
     parser.add_argument('x', type=float, nargs='?', help='[m]')
     parser.add_argument('y', type=float, nargs='?', help='[m]')

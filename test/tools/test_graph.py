@@ -7,34 +7,37 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 import math
+from pathlib import Path
 import signal
-import subprocess
 import time
 
+from process_harness import Processes, ros_args, running
 import pytest
-from ros_harness import BIN, namespace, RosTestNode
+from ros_harness import namespace, RosTestNode
 from std_srvs.srv import SetBool
 
+from forklift_nav.core.drive_joints import DriveJoints
 from forklift_nav.core.geometry import wrap_angle
-from forklift_nav.params.params_file import node_params
+from forklift_nav.core.parameters import CONTROLLER
 from forklift_nav.tools.bringup import build_parser, Graph, Observer
 from forklift_nav.tools.send_goal import goal_message
 
 pytestmark = pytest.mark.dds
-PARAMS = node_params('configuration_controller')
+PARAMS = CONTROLLER.resolve()
 
 
 class Truck:
-    """One simulated truck's graph and a test node watching it."""
+    """One simulated truck's graph, the goals sent to it and a test node watching it."""
 
     def __init__(self, tester: RosTestNode, tag: str, start: tuple[float, float, float],
-                 log_dir) -> None:
+                 log_dir: Path) -> None:
         self.ns = namespace(tag)
         args = build_parser().parse_args(['--namespace', self.ns, '--start', *map(str, start),
                                           '--log-dir', str(log_dir / tag)])
         self.graph = Graph(args)
+        self.goals = Processes(log_dir / tag)
         self.tester = tester
-        self.watch = Observer(tester.node, self.ns, PARAMS['truck.wheel_radius'])
+        self.watch = Observer(tester.node, self.ns, DriveJoints.from_params(PARAMS))
         self.cable = tester.node.create_client(SetBool,
                                                f'{self.ns}/plant_simulator/nav200_connected')
         tester.spin_until(lambda: self.watch.true_pose and self.watch.status,
@@ -42,16 +45,9 @@ class Truck:
 
     def send_goal(self, *args: str, wait: bool = True, timeout: float = 90.0) -> int:
         """Run `send_goal` while spinning the test node; its exit code."""
-        cmd = [str(BIN / 'send_goal'), *args] + (['--wait', '--timeout', str(timeout)]
-                                                   if wait else [])
-        proc = subprocess.Popen([*cmd, '--ros-args', '-r', f'__ns:={self.ns}'])
-        try:
-            self.tester.spin_until(lambda: proc.poll() is not None, 'send_goal',
-                                   timeout=timeout + 15.0)
-        finally:
-            if proc.poll() is None:
-                proc.kill()
-        return proc.wait()
+        waits = ['--wait', '--timeout', str(timeout)] if wait else []
+        goal = self.goals.start('send_goal', *args, *waits, *ros_args(self.ns))
+        return self.tester.spin_until_exit(goal, timeout + 15.0)
 
     def error_to(self, goal: tuple[float, float, float]) -> tuple[float, float]:
         x, y, theta = self.watch.true_pose
@@ -62,10 +58,11 @@ class Truck:
 
     def set_nav200_cable(self, plugged: bool) -> None:
         self.tester.spin_until(self.cable.service_is_ready, 'the cable service')
-        future = self.cable.call_async(SetBool.Request(data=plugged))
-        self.tester.spin_until(future.done, 'the cable service reply')
+        self.tester.result(self.cable.call_async(SetBool.Request(data=plugged)),
+                           'the cable service reply')
 
     def stop(self) -> None:
+        self.goals.stop_all()
         self.graph.stop()
 
 
@@ -153,23 +150,19 @@ def test_a_killed_controller_leaves_the_truck_stopped_by_the_bridge(truck: Truck
     assert stopped_after < 1.5, stopped_after
 
 
-def test_ctrl_c_on_bringup_stops_the_graph_and_leaves_a_zero_command(tester, tmp_path):
+def test_ctrl_c_on_bringup_stops_the_graph_and_leaves_a_zero_command(
+        tester: RosTestNode, processes: Processes, tmp_path: Path) -> None:
     ns = namespace('ctrlc')
-    watch = Observer(tester.node, ns, PARAMS['truck.wheel_radius'])
-    bringup = subprocess.Popen([str(BIN / 'bringup'), '--namespace', ns, '--start', '1', '1',
-                                '0', '--log-dir', str(tmp_path)])
-    try:
-        tester.spin_until(lambda: watch.pose is not None and watch.goal_pub.
-                          get_subscription_count(), 'poses from the bringup graph', timeout=40.0)
-        watch.goal_pub.publish(goal_message(-2.0, 1.0, 0.0, 'map', tester.node))
-        tester.spin_until(lambda: abs(watch.command[0]) > 0.2, 'the truck to drive')
-        bringup.send_signal(signal.SIGINT)
-        tester.spin_until(lambda: bringup.poll() is not None, 'bringup to stop', timeout=40.0)
-    finally:
-        if bringup.poll() is None:
-            bringup.kill()
-    assert bringup.wait() == 130
-    left = subprocess.run(['pgrep', '-f', f'__ns:={ns}'], capture_output=True, text=True)
-    assert left.stdout == '', f'processes left behind: {left.stdout}'
+    watch = Observer(tester.node, ns, DriveJoints.from_params(PARAMS))
+    bringup = processes.start('bringup', '--namespace', ns, '--start', '1', '1', '0',
+                              '--log-dir', str(tmp_path))
+    tester.spin_until(lambda: watch.pose is not None and watch.goal_pub.
+                      get_subscription_count(), 'poses from the bringup graph', timeout=40.0)
+    watch.goal_pub.publish(goal_message(-2.0, 1.0, 0.0, 'map', tester.node))
+    tester.spin_until(lambda: abs(watch.command[0]) > 0.2, 'the truck to drive')
+    bringup.proc.send_signal(signal.SIGINT)
+    assert tester.spin_until_exit(bringup, 40.0) == 130, bringup.output()
+    left = running(f'__ns:={ns}')
+    assert left == '', f'processes left behind: {left}'
     tester.spin_for(0.5)
     assert watch.command[0] == 0.0          # the controller's last words

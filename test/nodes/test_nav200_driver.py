@@ -8,27 +8,23 @@ once and in order, so no old pose is ever republished as new.
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+import functools
 import itertools
 import math
 import os
-from pathlib import Path
 import re
-import shutil
 import signal
 import statistics
-import subprocess
-import sys
 import time
 
-from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
+from process_harness import Process, Processes, ros_args, tool
 import pytest
-import rclpy
-from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import qos_profile_sensor_data, QoSProfile, ReliabilityPolicy
+from ros_harness import RosTestNode
 from sensor_msgs.msg import JointState
 
 from forklift_nav import nav200
@@ -38,14 +34,14 @@ from forklift_nav.core.geometry import (
     quaternion_to_yaw,
     wrap_angle,
 )
+from forklift_nav.core.health import ERROR, OK, WARN
 from forklift_nav.nav200.emulator import Nav200Emulator, SentPosition
+from forklift_nav.nav200.parameters import NAV200_DRIVER
 from forklift_nav.nav200.session import drive_to_body_velocity, LOG_INTERVAL
-from forklift_nav.nodes.nav200_driver import PARAMETERS
 from forklift_nav.params.params_file import node_params
 
 pytestmark = pytest.mark.dds
 
-DRIVER = shutil.which('nav200_driver', path=str(Path(sys.executable).parent))
 POSITION_TOLERANCE = 0.001  # m
 ANGLE_TOLERANCE = 0.0005  # rad
 STAMP_TOLERANCE = 0.5  # s between the emulator sampling a pose and the driver's arrival stamp
@@ -69,7 +65,7 @@ def moving_pose(x0: float, y0: float, theta0: float, vx: float = 0.2, vy: float 
 class PoseLog:
     """Poses received on one topic with a sensor-data and a reliable subscription."""
 
-    def __init__(self, ros: Ros, topic: str) -> None:
+    def __init__(self, ros: RosTestNode, topic: str) -> None:
         self.best_effort: list[PoseStamped] = []
         self.reliable: list[PoseStamped] = []
         ros.node.create_subscription(PoseStamped, topic, self.best_effort.append,
@@ -79,51 +75,9 @@ class PoseLog:
             QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
 
 
-class Ros:
-    """One rclpy context, node and executor for the test process."""
-
-    def __init__(self) -> None:
-        self.context = Context()
-        rclpy.init(context=self.context)
-        self.node = rclpy.create_node('nav200_driver_test', context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self._diagnostics: dict[tuple[str, str], dict[str, str]] = {}
-        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 50)
-
-    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
-        for status in msg.status:
-            values = {kv.key: kv.value for kv in status.values}
-            values['level'] = ord(status.level)
-            values['message'] = status.message
-            task = status.name.split(': ', 1)[-1]
-            self._diagnostics[(status.hardware_id, task)] = values
-
-    def diagnostics(self, port: str, task: str) -> dict[str, str] | None:
-        """Latest values of one diagnostic task (plus 'level' and 'message'), or None."""
-        return self._diagnostics.get((port, task))
-
-    def counter(self, port: str, task: str, key: str) -> int:
-        values = self.diagnostics(port, task)
-        return int(values[key]) if values and values.get(key, '') != '' else 0
-
-    def spin_until(self, predicate: Callable[[], bool], timeout: float, what: str) -> None:
-        """Spin until `predicate` holds; fail with `what` after `timeout` seconds."""
-        deadline = time.monotonic() + timeout
-        while not predicate():
-            if time.monotonic() > deadline:
-                pytest.fail(f'timed out after {timeout:g} s waiting for {what}')
-            self.executor.spin_once(timeout_sec=0.05)
-
-    def close(self) -> None:
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.shutdown(context=self.context)
-
-
 @pytest.fixture(scope='module')
-def ros() -> Iterator[Ros]:
-    node = Ros()
+def ros() -> Iterator[RosTestNode]:
+    node = RosTestNode('nav200_driver_test', diagnostics=True)
     yield node
     node.close()
 
@@ -131,56 +85,28 @@ def ros() -> Iterator[Ros]:
 # ---------------------------------------------------------------------------------------------
 # The driver as a process
 
-class DriverProcess:
+@dataclass
+class Driver:
     """`nav200_driver` started through its console script, as on the truck."""
 
-    def __init__(self, log_path: Path, namespace: str, port: str, **params: object) -> None:
-        if DRIVER is None:
-            pytest.fail('no nav200_driver console script next to the interpreter; '
-                        'run scripts/setup_venv.sh')
-        self.namespace = namespace
-        self.port = port
-        self.log_path = log_path
-        args = [DRIVER, '--ros-args', '-r', f'__ns:={namespace}', '-p', f'port:={port}']
-        for name, value in {'timeout': TIMEOUT, **params}.items():
-            text = str(value).lower() if isinstance(value, bool) else repr(value)
-            args += ['-p', f'{name}:={text}']
-        self._log = log_path.open('w')
-        self.proc = subprocess.Popen(args, stdout=self._log, stderr=subprocess.STDOUT)
+    process: Process
+    namespace: str
+    port: str
 
     @property
     def node_name(self) -> str:
         return f'{self.namespace}/nav200_driver'
 
-    def output(self) -> str:
-        return self.log_path.read_text()
 
-    def stop(self, signum: int = signal.SIGINT) -> int:
-        """Signal the driver, wait for it (kill it if it hangs) and return its exit code."""
-        if self.proc.poll() is None:
-            self.proc.send_signal(signum)
-            try:
-                self.proc.wait(timeout=15)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
-        self._log.close()
-        return self.proc.returncode
+def launch_driver(processes: Processes, namespace: str, port: str, **params: object) -> Driver:
+    """The driver on `port` under `namespace`, with this module's reply timeout."""
+    args = ros_args(namespace, {'port': port, 'timeout': TIMEOUT, **params})
+    return Driver(processes.start('nav200_driver', *args), namespace, port)
 
 
 @pytest.fixture
-def start_driver(tmp_path) -> Iterator[Callable[..., DriverProcess]]:
-    started: list[DriverProcess] = []
-
-    def factory(namespace: str, port: str, **params: object) -> DriverProcess:
-        driver = DriverProcess(tmp_path / f'driver{len(started)}.log', namespace, port, **params)
-        started.append(driver)
-        return driver
-
-    yield factory
-    for driver in started:
-        driver.stop()
-
+def start_driver(processes: Processes) -> Callable[..., Driver]:
+    return functools.partial(launch_driver, processes)
 
 @pytest.fixture
 def start_emulator() -> Iterator[Callable[..., Nav200Emulator]]:
@@ -248,13 +174,13 @@ def pose_problems(log: PoseLog, emulator: Nav200Emulator, ordered: bool = True) 
     return problems
 
 
-def assert_poses_correct(ros: Ros, log: PoseLog, emulator: Nav200Emulator,
+def assert_poses_correct(ros: RosTestNode, log: PoseLog, emulator: Nav200Emulator,
                          ordered: bool = True) -> None:
     # The emulator logs a reply just after writing it, so a pose can arrive a moment before
     # its log entry: wait for the log to catch up, then report whatever is still wrong.
     deadline = time.monotonic() + 3.0
     while (problems := pose_problems(log, emulator, ordered)) and time.monotonic() < deadline:
-        ros.executor.spin_once(timeout_sec=0.05)
+        ros.spin_for(0.05)
     assert not problems, '\n'.join(problems[:5])
 
 
@@ -268,47 +194,50 @@ def received_after(log: PoseLog, emulator: Nav200Emulator, index: int) -> int:
 # Main scenario: one driver process, one emulator, faults one after the other
 
 class Rig:
-    def __init__(self, ros: Ros, emulator: Nav200Emulator, driver: DriverProcess) -> None:
+    """The module's driver and emulator, and the poses the test node receives from it."""
+
+    def __init__(self, ros: RosTestNode, emulator: Nav200Emulator, driver: Driver) -> None:
         self.ros, self.emulator, self.driver = ros, emulator, driver
         self.poses = PoseLog(ros, f'{driver.namespace}/pose')
 
     def counter(self, task: str, key: str) -> int:
-        return self.ros.counter(self.driver.port, task, key)
+        return self.ros.diagnostics.counter(self.driver.port, task, key)
 
     def wait_for_new_poses(self, count: int, timeout: float = 20.0) -> None:
         """Wait until `count` poses from replies after the last one sent so far arrived."""
         index = len(self.emulator.sent_positions) - 1
         self.ros.spin_until(lambda: received_after(self.poses, self.emulator, index) >= count,
-                            timeout, f'{count} new poses')
+                            f'{count} new poses', timeout)
 
 
 @pytest.fixture(scope='module')
 def rig(ros, tmp_path_factory) -> Iterator[Rig]:
     folder = tmp_path_factory.mktemp('nav200_main')
+    processes = Processes(folder)
     emulator = Nav200Emulator(moving_pose(3.0, -1.0, 0.4), str(folder / 'nav200')).start()
-    driver = DriverProcess(folder / 'driver.log', '/nav200_main', emulator.path)
     try:
-        yield Rig(ros, emulator, driver)
+        yield Rig(ros, emulator, launch_driver(processes, '/nav200_main', emulator.path))
     finally:
-        driver.stop()
+        processes.stop_all()
         emulator.stop()
 
 
 def test_poses_arrive_at_10_hz_and_match_the_emulated_pose(rig: Rig) -> None:
     ros, poses = rig.ros, rig.poses
-    ros.spin_until(lambda: len(poses.reliable) >= 30 and len(poses.best_effort) >= 30, 30.0,
-                   '30 poses on both a reliable and a sensor-data subscription')
+    ros.spin_until(lambda: len(poses.reliable) >= 30 and len(poses.best_effort) >= 30,
+                   '30 poses on both a reliable and a sensor-data subscription', 30.0)
     assert_poses_correct(ros, poses, rig.emulator)
     stamps = [m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in poses.reliable]
     intervals = [b - a for a, b in itertools.pairwise(stamps[-25:])]
     assert 0.08 <= statistics.median(intervals) <= 0.12, intervals
-    ros.spin_until(lambda: (ros.diagnostics(rig.driver.port, 'serial link') or {}).get(
-        'state') == 'positioning', 10.0, 'the link status "positioning"')
-    link = ros.diagnostics(rig.driver.port, 'serial link')
-    assert link['level'] == 0 and link['connected'] == 'true'
-    assert link['device_version'] == '1.3.2 NAV200 emulator'
-    assert ros.diagnostics(rig.driver.port, 'pose rate')['Target frequency (Hz)'] == '10'
-    quality = ros.diagnostics(rig.driver.port, 'position quality')
+    diagnostics, port = ros.diagnostics, rig.driver.port
+    ros.spin_until(lambda: diagnostics.value(port, 'serial link', 'state') == 'positioning',
+                   'the link status "positioning"', 10.0)
+    link = diagnostics.get(port, 'serial link')
+    assert link.level == OK and link.values['connected'] == 'true'
+    assert link.values['device_version'] == '1.3.2 NAV200 emulator'
+    assert diagnostics.value(port, 'pose rate', 'Target frequency (Hz)') == '10'
+    quality = diagnostics.get(port, 'position quality').values
     assert (quality['last_quality'], quality['last_reflectors']) == ('95', '6')
     assert rig.emulator.requests['SA'] >= 1 and rig.emulator.requests['PA'] >= 1
 
@@ -334,12 +263,12 @@ def test_injected_fault_is_survived_counted_and_never_published(rig: Rig, case: 
     before = rig.counter(*counted) if counted else 0
     first = len(rig.emulator.sent_positions)
     rig.emulator.inject(kind, **options)
-    rig.ros.spin_until(lambda: rig.emulator.pending_faults == 0, 20.0, f'the {case} faults')
+    rig.ros.spin_until(lambda: rig.emulator.pending_faults == 0, f'the {case} faults', 20.0)
     rig.wait_for_new_poses(5)
     if counted:
         expected = before + (1 if case == 'garbage' else options['count'])
-        rig.ros.spin_until(lambda: rig.counter(*counted) >= expected, 10.0,
-                           f'{counted[1]} to reach {expected}')
+        rig.ros.spin_until(lambda: rig.counter(*counted) >= expected,
+                           f'{counted[1]} to reach {expected}', 10.0)
     faulted = [e for e in list(rig.emulator.sent_positions)[first:] if e.fault]
     assert len(faulted) == options['count']
     if case in ('garbage', 'split'):
@@ -347,10 +276,10 @@ def test_injected_fault_is_survived_counted_and_never_published(rig: Rig, case: 
         # thousands) hold a fake frame that passes every check and swallows the reply.
         needed = len(faulted) - (1 if case == 'garbage' else 0)
         rig.ros.spin_until(lambda: sum(any(_matches(m, e) for m in rig.poses.reliable[-100:])
-                                       for e in faulted) >= needed, 5.0, f'the {case} replies')
+                                       for e in faulted) >= needed, f'the {case} replies', 5.0)
     if case == 'error':
-        assert 'no reflectors in layer' in rig.ros.diagnostics(
-            rig.driver.port, 'serial link')['last_device_error']
+        assert 'no reflectors in layer' in rig.ros.diagnostics.value(
+            rig.driver.port, 'serial link', 'last_device_error')
     assert_poses_correct(rig.ros, rig.poses, rig.emulator)
 
 
@@ -359,16 +288,16 @@ def test_port_vanishes_and_publishing_resumes_without_restart(rig: Rig) -> None:
     rig.wait_for_new_poses(3)
     reconnects = rig.counter('serial link', 'reconnects')
     rig.emulator.unplug()
-    ros.spin_until(lambda: (ros.diagnostics(port, 'serial link') or {}).get('connected')
-                   == 'false', 10.0, 'the link to report "disconnected"')
-    assert ros.diagnostics(port, 'serial link')['level'] == 2
-    ros.spin_until(lambda: rig.counter('serial link', 'port_errors') >= 2, 10.0,
-                   'failed re-open attempts')
+    ros.spin_until(lambda: ros.diagnostics.value(port, 'serial link', 'connected') == 'false',
+                   'the link to report "disconnected"', 10.0)
+    assert ros.diagnostics.level(port, 'serial link') == ERROR
+    ros.spin_until(lambda: rig.counter('serial link', 'port_errors') >= 2,
+                   'failed re-open attempts', 10.0)
     rig.emulator.replug()
     rig.wait_for_new_poses(10, timeout=30.0)
-    ros.spin_until(lambda: rig.counter('serial link', 'reconnects') == reconnects + 1, 10.0,
-                   'the reconnect to be counted')
-    assert rig.driver.proc.poll() is None
+    ros.spin_until(lambda: rig.counter('serial link', 'reconnects') == reconnects + 1,
+                   'the reconnect to be counted', 10.0)
+    assert rig.driver.process.running
     assert_poses_correct(ros, rig.poses, rig.emulator)
 
 
@@ -378,15 +307,12 @@ def test_parameters_change_at_runtime(rig: Rig) -> None:
     assert client.wait_for_services(timeout_sec=10.0)
 
     def set_parameters(*params: Parameter) -> list:
-        future = client.set_parameters(list(params))
-        ros.executor.spin_until_future_complete(future, timeout_sec=10.0)
-        assert future.done()
-        return future.result().results
+        return ros.result(client.set_parameters(list(params)), 'the parameter reply').results
 
     assert set_parameters(Parameter('min_quality', value=99))[0].successful
     low = rig.counter('position quality', 'low_quality_fixes')
     ros.spin_until(lambda: rig.counter('position quality', 'low_quality_fixes') >= low + 5,
-                   10.0, 'fixes below min_quality to be withheld')
+                   'fixes below min_quality to be withheld', 10.0)
     count = len(rig.poses.reliable)
     assert set_parameters(Parameter('min_quality', value=50))[0].successful
     rig.wait_for_new_poses(3)
@@ -400,8 +326,8 @@ def test_parameters_change_at_runtime(rig: Rig) -> None:
 
 
 def test_sigint_stops_the_driver_cleanly_without_log_flood(rig: Rig) -> None:
-    assert rig.driver.stop(signal.SIGINT) == 0
-    output = rig.driver.output()
+    assert rig.driver.process.stop(signal.SIGINT) == 0
+    output = rig.driver.process.output()
     assert 'Traceback' not in output, output
     # Dozens of faults were injected; each kind is logged once per episode, and at most once
     # per LOG_INTERVAL however often episodes start.
@@ -423,18 +349,18 @@ def test_port_missing_at_start_then_appearing(ros, tmp_path, start_driver,
                                               start_emulator) -> None:
     link = str(tmp_path / 'nav200_later')
     driver = start_driver('/nav200_late', link)
-    ros.spin_until(lambda: ros.counter(link, 'serial link', 'port_errors') >= 2, 20.0,
-                   'the driver to report the missing port')
-    status = ros.diagnostics(link, 'serial link')
-    assert status['level'] == 2 and status['connected'] == 'false'
-    assert 'No such file' in status['message']
+    ros.spin_until(lambda: ros.diagnostics.counter(link, 'serial link', 'port_errors') >= 2,
+                   'the driver to report the missing port', 20.0)
+    status = ros.diagnostics.get(link, 'serial link')
+    assert status.level == ERROR and status.values['connected'] == 'false'
+    assert 'No such file' in status.message
     emulator = start_emulator(moving_pose(-2.0, 7.0, -2.5), link)
     poses = PoseLog(ros, '/nav200_late/pose')
-    ros.spin_until(lambda: len(poses.reliable) >= 10, 30.0, 'poses once the port appeared')
-    assert driver.proc.poll() is None
+    ros.spin_until(lambda: len(poses.reliable) >= 10, 'poses once the port appeared', 30.0)
+    assert driver.process.running
     assert_poses_correct(ros, poses, emulator)
-    assert driver.stop(signal.SIGTERM) == 0  # a service manager stops it with SIGTERM
-    assert 'Traceback' not in driver.output()
+    assert driver.process.stop(signal.SIGTERM) == 0  # a service manager stops it with SIGTERM
+    assert 'Traceback' not in driver.process.output()
 
 
 def test_mount_offset_and_speed_input(ros, tmp_path, start_driver, start_emulator) -> None:
@@ -457,28 +383,28 @@ def test_mount_offset_and_speed_input(ros, tmp_path, start_driver, start_emulato
     timer = ros.node.create_timer(0.05, publish_feedback)
     try:
         # The published pose is O_b's, although the emulator reports the scanner head.
-        ros.spin_until(lambda: len(poses.reliable) >= 10, 30.0, 'poses')
+        ros.spin_until(lambda: len(poses.reliable) >= 10, 'poses', 30.0)
         assert_poses_correct(ros, poses, emulator)
-        vx, vy, omega = drive_to_body_velocity(wheel, steering, 0.15, 1.3)
+        vx, vy, omega = drive_to_body_velocity(wheel * 0.15, steering, 1.3)
         assert (vx, vy) == pytest.approx((0.6 * math.cos(0.3), 0.0))
         assert omega == pytest.approx(-0.6 / 1.3 * math.sin(0.3))
         expected = nav200.scanner_velocity(vx, vy, omega, mount)
 
-        ros.spin_until(lambda: emulator.requests['Pw'] >= 5, 20.0, 'Pw requests')
+        ros.spin_until(lambda: emulator.requests['Pw'] >= 5, 'Pw requests', 20.0)
         speed = emulator.last_speed
         assert not speed.absolute
         assert (speed.vx, speed.vy) == pytest.approx(expected[:2], abs=0.001)
         assert speed.omega == pytest.approx(expected[2], abs=2e-4)
-        ros.spin_until(lambda: (ros.diagnostics(emulator.path, 'speed input') or {}).get(
-            'level') == 0, 10.0, 'the speed input status OK')
+        ros.spin_until(lambda: ros.diagnostics.level(emulator.path, 'speed input') == OK,
+                       'the speed input status OK', 10.0)
 
         # PV: the same velocity in the layer frame, through the scanner's heading.
         client = AsyncParameterClient(ros.node, driver.node_name)
         assert client.wait_for_services(timeout_sec=10.0)
-        future = client.set_parameters([Parameter('speed_telegram', value='PV')])
-        ros.executor.spin_until_future_complete(future, timeout_sec=10.0)
-        assert future.result().results[0].successful
-        ros.spin_until(lambda: emulator.requests['PV'] >= 3, 20.0, 'PV requests')
+        assert ros.result(client.set_parameters([Parameter('speed_telegram', value='PV')]),
+                          'the parameter reply').results[0].successful
+
+        ros.spin_until(lambda: emulator.requests['PV'] >= 3, 'PV requests', 20.0)
         speed = emulator.last_speed
         world = nav200.rotate(expected[0], expected[1], heading + mount.theta)
         assert speed.absolute
@@ -489,27 +415,27 @@ def test_mount_offset_and_speed_input(ros, tmp_path, start_driver, start_emulato
 
     # Feedback stops: after feedback_timeout the driver falls back to PP.
     plain = emulator.requests['PP']
-    ros.spin_until(lambda: emulator.requests['PP'] >= plain + 5, 20.0, 'PP after feedback')
-    ros.spin_until(lambda: (ros.diagnostics(emulator.path, 'speed input') or {}).get(
-        'level') == 1, 10.0, 'the speed input status WARN')
+    ros.spin_until(lambda: emulator.requests['PP'] >= plain + 5, 'PP after feedback', 20.0)
+    ros.spin_until(lambda: ros.diagnostics.level(emulator.path, 'speed input') == WARN,
+                   'the speed input status WARN', 10.0)
     assert_poses_correct(ros, poses, emulator)
     ros.node.destroy_publisher(feedback)
 
 
 def test_bad_parameters_stop_the_driver_with_a_clear_error(tmp_path, start_driver) -> None:
     driver = start_driver('/nav200_bad', str(tmp_path / 'none'), rate=500.0)
-    assert driver.proc.wait(timeout=30) == 1
-    output = driver.output()
+    assert driver.process.wait(30.0) == 1
+    output = driver.process.output()
     assert 'cannot start' in output and 'rate' in output and 'Traceback' not in output
 
 
 def test_console_script_is_installed() -> None:
-    assert DRIVER is not None and os.access(DRIVER, os.X_OK)
+    assert os.access(tool('nav200_driver'), os.X_OK)
 
 
 def test_declared_defaults_equal_the_params_file() -> None:
     shipped = node_params('nav200_driver')
     for name, value in shipped.items():
-        if name in PARAMETERS:
-            assert PARAMETERS[name][0] == value, name
+        if name in NAV200_DRIVER:
+            assert NAV200_DRIVER[name].default == value, name
     assert {'port', 'rate', 'mount_x', 'truck.wheelbase'} <= shipped.keys()

@@ -4,11 +4,9 @@ from __future__ import annotations
 from collections.abc import Callable, Iterator
 import math
 import os
-import signal
-import subprocess
-import sys
 import time
 
+from process_harness import Processes
 import pytest
 import serial
 
@@ -268,34 +266,19 @@ def test_bad_constructor_arguments() -> None:
         Nav200Emulator(lambda: TRUCK, scan_period=-1.0)
 
 
-def test_command_line_emulator(tmp_path) -> None:
+def test_command_line_emulator(tmp_path, processes: Processes) -> None:
     link = tmp_path / 'nav200'
-    proc = subprocess.Popen(
-        [sys.executable, '-m', 'forklift_nav.nav200_emulator', '--link', str(link),
-         '--pose', '1.5', '-2.0', '0.25', '--mount', '0.5', '0.0', '0.0'],
-        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    client = None
+    emulator = processes.start('-m', 'forklift_nav.nav200_emulator', '--link', str(link),
+                               '--pose', '1.5', '-2.0', '0.25', '--mount', '0.5', '0.0', '0.0')
+    emulator.wait_until(link.exists, 'the emulator to create its link', 20.0)
+    client = Client(str(link))
     try:
-        deadline = time.monotonic() + 20.0
-        while not link.exists():
-            assert proc.poll() is None, proc.stdout.read()
-            assert time.monotonic() < deadline, 'the emulator never created its link'
-            time.sleep(0.05)
-        client = Client(str(link))
         _positioning(client)
         position = nav200.decode_position(client.ask(nav200.get_position()))
         head = nav200.scanner_pose(Pose2D(1.5, -2.0, 0.25), Pose2D(0.5, 0.0, 0.0))
         assert (position.x, position.y) == pytest.approx((head.x, head.y), abs=0.0005)
     finally:
-        if client is not None:
-            client.port.close()
-        proc.send_signal(signal.SIGINT)
-        try:
-            out, _ = proc.communicate(timeout=10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.communicate()
-            raise
-    assert proc.returncode == 0, out
-    assert 'NAV200 emulator on' in out
+        client.port.close()
+    assert emulator.stop(timeout=10.0) == 0, emulator.output()
+    assert 'NAV200 emulator on' in emulator.output()
     assert not link.exists()

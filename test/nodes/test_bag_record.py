@@ -1,6 +1,8 @@
-"""`bag_record` as a real process: the live loop recorded with its types and QoS and nothing
-lost, a late publisher, namespaces, SIGTERM and --duration, a SIGKILL that `--recover`
-repairs (both storages), and bad arguments refused in one line.
+"""`bag_record` as a real process.
+
+The live loop recorded with its types and QoS and nothing lost, a late publisher, namespaces,
+SIGTERM and --duration, a SIGKILL that `--recover` repairs (both storages), and bad arguments
+refused in one line.
 """
 from __future__ import annotations
 
@@ -11,20 +13,14 @@ import signal
 import sqlite3
 import time
 
-from bag_fixtures import (
-    NAMESPACE,
-    Processes,
-    read_bag,
-    recorded_run,
-    Ros,
-    run_tool,
-    stamp_ns,
-)
+from bag_fixtures import NAMESPACE, read_bag, recorded_run, stamp_ns
 from geometry_msgs.msg import PoseStamped
+from process_harness import Processes, ros_args, run_tool
 import pytest
 from rclpy.duration import Duration
 from rclpy.qos import QoSProfile
 from rclpy.serialization import deserialize_message, serialize_message
+from ros_harness import RosTestNode
 from rosbags.rosbag2 import Reader
 from sensor_msgs.msg import JointState
 import yaml
@@ -34,8 +30,8 @@ from forklift_nav.nodes.bag_record import main
 
 
 @pytest.fixture(scope='module')
-def ros() -> Iterator[Ros]:
-    node = Ros('bag_record_test')
+def ros() -> Iterator[RosTestNode]:
+    node = RosTestNode('bag_record_test')
     yield node
     node.close()
 
@@ -44,7 +40,7 @@ def _metadata(bag: Path) -> dict:
     return yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
 
 
-def _counter(ros: Ros, topic: str) -> tuple:
+def _counter(ros: RosTestNode, topic: str) -> tuple:
     """A reliable publisher whose messages carry their number in pose.position.x."""
     publisher = ros.node.create_publisher(PoseStamped, topic, QoSProfile(depth=100))
 
@@ -125,16 +121,16 @@ def _on_disk(bag: Path, storage: str) -> int:
 
 @pytest.mark.dds
 @pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
-def test_sigkill_leaves_a_bag_that_recover_rebuilds(tmp_path: Path, ros: Ros,
+def test_sigkill_leaves_a_bag_that_recover_rebuilds(tmp_path: Path, ros: RosTestNode,
                                                     processes: Processes,
                                                     storage: str) -> None:
     bag = tmp_path / 'killed'
     # A topic of its own: a killed recorder's subscription stays in the graph for a while.
     namespace = f'/kill_{storage}'
     recorder = processes.start('bag_record', '-o', str(bag), '--storage', storage,
-                               '--topics', 'counter', '--ros-args', '-r', f'__ns:={namespace}')
+                               '--topics', 'counter', *ros_args(namespace))
     publisher, publish = _counter(ros, f'{namespace}/counter')
-    ros.spin_until(lambda: publisher.get_subscription_count() >= 1, 30.0, 'the recorder')
+    ros.spin_until(lambda: publisher.get_subscription_count() >= 1, 'the recorder', 30.0)
     sent: list[float] = []
     deadline = time.monotonic() + 30.0
     while len(sent) < 150 or _on_disk(bag, storage) < 100:   # keep publishing while it flushes
@@ -176,15 +172,16 @@ def test_sigkill_leaves_a_bag_that_recover_rebuilds(tmp_path: Path, ros: Ros,
 
 @pytest.mark.dds
 def test_a_late_publisher_is_recorded_and_sigterm_keeps_everything(
-        tmp_path: Path, ros: Ros, processes: Processes) -> None:
+        tmp_path: Path, ros: RosTestNode, processes: Processes) -> None:
     bag = tmp_path / 'late'
     recorder = processes.start('bag_record', '-o', str(bag), '--storage', 'sqlite3',
-                               '--topics', 'late', '/never', '--ros-args', '-r', '__ns:=/ns2')
+                               '--topics', 'late', '/never', *ros_args('/ns2'))
     ros.spin_until(lambda: ('bag_record', '/ns2') in ros.node.get_node_names_and_namespaces(),
-                   30.0, 'the recorder node')
+                   'the recorder node', 30.0)
     publisher, publish = _counter(ros, '/ns2/late')          # only now
-    ros.spin_until(lambda: publisher.get_subscription_count() >= 1, 30.0,
-                   'the recorder to subscribe to the new topic')
+    ros.spin_until(lambda: publisher.get_subscription_count() >= 1,
+                   'the recorder to subscribe to the new topic', 30.0)
+
     for seq in range(60):
         publish(seq)
     assert publisher.wait_for_all_acked(Duration(seconds=10.0))   # the recorder has them all

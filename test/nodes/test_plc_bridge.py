@@ -10,30 +10,24 @@ from __future__ import annotations
 from collections.abc import Callable, Iterator
 import itertools
 import math
-import os
-from pathlib import Path
 import signal
 import statistics
-import subprocess
-import sys
 import threading
 import time
 
-from diagnostic_msgs.msg import DiagnosticArray
+from process_harness import Processes, ros_args
 import pytest
-import rclpy
-from rclpy.executors import SingleThreadedExecutor
+from ros_harness import namespace, RosTestNode, Status
 from sensor_msgs.msg import JointState
 
-from forklift_nav.nodes.plc_bridge import DEFAULTS
+from forklift_nav.core.health import ERROR, OK, STALE, WARN
 from forklift_nav.params.params_file import node_params
 from forklift_nav.plc.emulator import PlcEmulator, PlcState
+from forklift_nav.plc.parameters import PLC_BRIDGE
 from forklift_nav.plc.protocol import COMMAND_PERIOD, CommandFrame, WATCHDOG_TIMEOUT
 
-BRIDGE = Path(sys.executable).parent / 'plc_bridge'
+DEFAULTS = PLC_BRIDGE.defaults()
 R = DEFAULTS['truck.wheel_radius']
-TIMEOUT = 10.0          # deadline for conditions that normally take well under a second
-LEVELS = {b'\x00': 'OK', b'\x01': 'WARN', b'\x02': 'ERROR', b'\x03': 'STALE'}
 
 
 def joint_command(v: float, delta: float, names: tuple[str, str] = (
@@ -43,40 +37,37 @@ def joint_command(v: float, delta: float, names: tuple[str, str] = (
                       velocity=[math.nan, v / R])
 
 
-class Rig:
-    """Emulated PLC + bridge process + test node; `close()` releases all of them."""
+class Rig(RosTestNode):
+    """Emulated PLC + bridge process + test node; `close()` releases all of them.
 
-    def __init__(self, tmp_path: Path, tag: str, port_present: bool = True) -> None:
+    While `command` is set, spinning republishes it at 10 Hz, as the controller would.
+    """
+
+    def __init__(self, processes: Processes, tag: str, port_present: bool = True) -> None:
+        super().__init__(f'plc_bridge_test_{tag}', diagnostics=True)
         self.frames: list[tuple[float, CommandFrame]] = []
         self._frames_lock = threading.Lock()
-        self.plc = PlcEmulator(link_path=str(tmp_path / f'plc_{tag}'),
+        self.plc = PlcEmulator(link_path=str(processes.directory / f'plc_{tag}'),
                                on_command=self._record).start()
         self.port = self.plc.path
         if not port_present:
             self.plc.vanish()
-        self.namespace = f'/plc_test_{os.getpid()}_{tag}'
-        self.log_path = tmp_path / f'bridge_{tag}.log'
-        self.log = open(self.log_path, 'w')  # noqa: SIM115 - closed in close()
-        self.proc = subprocess.Popen(
-            [str(BRIDGE), '--ros-args', '-r', f'__ns:={self.namespace}',
-             '-p', f'port:={self.port}', '-p', 'diagnostic_updater.period:=0.2'],
-            stdout=self.log, stderr=subprocess.STDOUT)
-        self.context = rclpy.context.Context()
-        rclpy.init(context=self.context)
-        self.node = rclpy.create_node(f'plc_bridge_test_{tag}', context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
+        self.namespace = namespace(f'plc_{tag}')
+        self.bridge = processes.start('plc_bridge', *ros_args(
+            self.namespace, {'port': self.port, 'diagnostic_updater.period': 0.2}))
         self.pub = self.node.create_publisher(JointState, f'{self.namespace}/drive_command', 10)
         self.feedback: list[JointState] = []
         self.node.create_subscription(JointState, f'{self.namespace}/drive_feedback',
                                       self.feedback.append, 10)
-        self.diag: dict[str, tuple[str, str, dict[str, str]]] = {}
-        self.diag_seen: set[tuple[str, str]] = set()
-        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 10)
-        self.command: JointState | None = None       # republished at 10 Hz while waiting
+        self.command: JointState | None = None
         self.last_publish = 0.0
-        self.spin_until(lambda: self.pub.get_subscription_count() > 0
-                        and (self.frames or not port_present), 'the bridge to start')
+        self.on_spin.append(self._republish)
+        try:
+            self.spin_until(lambda: self.pub.get_subscription_count() > 0
+                            and (self.frames or not port_present), 'the bridge to start')
+        except AssertionError:
+            self.close()
+            raise
 
     def _record(self, command: CommandFrame, t: float) -> None:
         with self._frames_lock:
@@ -86,44 +77,29 @@ class Rig:
         with self._frames_lock:
             return [(t, c) for t, c in self.frames if t >= t0]
 
-    def _on_diag(self, msg: DiagnosticArray) -> None:
-        for s in msg.status:
-            if s.hardware_id == self.port and s.name.startswith('plc_bridge: '):
-                task = s.name.removeprefix('plc_bridge: ')
-                level = LEVELS[s.level]
-                self.diag[task] = (level, s.message, {kv.key: kv.value for kv in s.values})
-                self.diag_seen.add((task, level))
-
     def log_lines(self, text: str) -> int:
         """How many lines of the bridge's log contain `text`."""
-        return sum(text in line for line in self.log_path.read_text().splitlines())
+        return sum(text in line for line in self.bridge.output().splitlines())
+
+    def status(self, task: str) -> Status | None:
+        return self.diagnostics.get(self.port, task)
 
     def value(self, task: str, key: str) -> str | None:
-        return self.diag.get(task, ('', '', {}))[2].get(key)
+        return self.diagnostics.value(self.port, task, key)
 
-    def level(self, task: str) -> str | None:
-        return self.diag.get(task, (None,))[0]
+    def level(self, task: str) -> int | None:
+        return self.diagnostics.level(self.port, task)
+
+    def counter(self, task: str, key: str) -> int:
+        return self.diagnostics.counter(self.port, task, key)
 
     def publish(self, msg: JointState) -> None:
         self.last_publish = time.monotonic()                    # before: a lower bound
         self.pub.publish(msg)
 
-    def spin_until(self, condition: Callable[[], object], what: str,
-                   timeout: float = TIMEOUT) -> None:
-        deadline = time.monotonic() + timeout
-        while not condition():
-            if time.monotonic() > deadline:
-                raise AssertionError(f'timed out waiting for {what}; diagnostics {self.diag}')
-            self.spin_for(0.0)
-
-    def spin_for(self, seconds: float) -> None:
-        end = time.monotonic() + seconds
-        while True:
-            if self.command is not None and time.monotonic() - self.last_publish >= 0.1:
-                self.publish(self.command)
-            self.executor.spin_once(timeout_sec=0.01)
-            if time.monotonic() >= end:
-                return
+    def _republish(self) -> None:
+        if self.command is not None and time.monotonic() - self.last_publish >= 0.1:
+            self.publish(self.command)
 
     def drive(self, v: float = 0.5, delta: float = 0.2) -> None:
         """Command (v, delta) at 10 Hz and wait until the emulated wheel follows."""
@@ -133,26 +109,17 @@ class Rig:
                         and abs(a.delta - delta) < 0.01, f'the wheel at {v} m/s, {delta} rad')
 
     def close(self) -> None:
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGINT)
-            try:
-                self.proc.wait(timeout=5.0)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
-        self.log.close()
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
+        self.bridge.stop()
+        super().close()
         self.plc.stop()
 
 
 @pytest.fixture
-def make_rig(tmp_path) -> Iterator[Callable[..., Rig]]:
+def make_rig(processes: Processes) -> Iterator[Callable[..., Rig]]:
     rigs: list[Rig] = []
 
     def make(tag: str, port_present: bool = True) -> Rig:
-        rigs.append(Rig(tmp_path, tag, port_present))
+        rigs.append(Rig(processes, tag, port_present))
         return rigs[-1]
     yield make
     for rig in rigs:
@@ -161,10 +128,9 @@ def make_rig(tmp_path) -> Iterator[Callable[..., Rig]]:
 
 @pytest.fixture(scope='module')
 def rig(tmp_path_factory) -> Iterator[Rig]:
-    shared = Rig(tmp_path_factory.mktemp('plc_bridge'), 'shared')
+    shared = Rig(Processes(tmp_path_factory.mktemp('plc_bridge')), 'shared')
     yield shared
     shared.close()
-
 
 def test_declared_defaults_equal_the_params_file() -> None:
     shipped = node_params('plc_bridge')
@@ -233,7 +199,7 @@ def test_stale_drive_command_brings_the_wheel_to_zero(rig: Rig) -> None:
     assert (zero.delta, zero.enable) == (0.2, True)                 # steering kept
     rig.spin_until(lambda: abs(rig.plc.actuators.v) < 1e-3, 'the wheel at standstill')
     rig.spin_until(lambda: rig.value('command', 'stale') == 'true', 'stale in diagnostics')
-    assert rig.level('command') == 'WARN'
+    assert rig.level('command') == WARN
     assert rig.plc.counters()['watchdog_trips'] == trips            # the link stayed up
     print(f'stale: zero-speed frame {waited * 1e3:.0f} ms after the last drive_command')
 
@@ -263,7 +229,7 @@ def test_invalid_drive_commands_are_refused(rig: Rig) -> None:
                    and rig.value('command', 'refused_malformed') == '2',
                    'the refusals in /diagnostics')
     assert rig.plc.counters()['refused'] == 0                       # the PLC saw none of them
-    assert rig.proc.poll() is None
+    assert rig.bridge.running
     for kind in ('malformed', 'unknown_joint', 'not_finite', 'out_of_range'):
         assert rig.log_lines(f'drive_command refused ({kind})') == 1    # logged once per kind
 
@@ -273,26 +239,26 @@ def test_feedback_garbage_and_bad_crc_are_survived(rig: Rig) -> None:
     rig.drive()
     rig.plc.inject_garbage()
     rig.plc.inject_bad_crc(3)
-    rig.spin_until(lambda: int(rig.value('serial link', 'crc_errors') or 0) >= 3
-                   and int(rig.value('serial link', 'garbage_bytes') or 0) > 0,
+    rig.spin_until(lambda: rig.counter('serial link', 'crc_errors') >= 3
+                   and rig.counter('serial link', 'garbage_bytes') > 0,
                    'CRC errors and garbage in /diagnostics')
-    assert ('serial link', 'WARN') in rig.diag_seen
+    assert WARN in rig.status('serial link').levels_seen
     count = len(rig.feedback)
     rig.spin_until(lambda: len(rig.feedback) > count + 10, 'feedback after the faults')
-    rig.spin_until(lambda: rig.level('serial link') == 'OK', 'the link OK again')
-    assert rig.plc.state is PlcState.ENABLED and rig.proc.poll() is None
+    rig.spin_until(lambda: rig.level('serial link') == OK, 'the link OK again')
+    assert rig.plc.state is PlcState.ENABLED and rig.bridge.running
 
 
 @pytest.mark.dds
 def test_plc_silence_is_reported_and_survived(rig: Rig) -> None:
     rig.drive()
     rig.plc.set_silent(True)
-    rig.spin_until(lambda: rig.level('serial link') == 'ERROR' and rig.level('plc') == 'STALE',
+    rig.spin_until(lambda: rig.level('serial link') == ERROR and rig.level('plc') == STALE,
                    'no feedback in /diagnostics')
-    assert 'no feedback' in rig.diag['serial link'][1]
+    assert 'no feedback' in rig.status('serial link').message
     assert rig.plc.state is PlcState.ENABLED                        # commands kept coming
     rig.plc.set_silent(False)
-    rig.spin_until(lambda: rig.level('serial link') == 'OK' and rig.level('plc') == 'OK',
+    rig.spin_until(lambda: rig.level('serial link') == OK and rig.level('plc') == OK,
                    'feedback again')
 
 
@@ -302,8 +268,8 @@ def test_plc_crc_burst_trip_is_reported_and_rearmed(rig: Rig) -> None:
     trips = rig.plc.counters()['crc_burst_trips']
     rig.plc.corrupt_received(3)
     rig.spin_until(lambda: rig.plc.counters()['crc_burst_trips'] > trips, 'the PLC to trip')
-    rig.spin_until(lambda: int(rig.value('plc', 'crc_burst_trips') or 0) >= 1
-                   and int(rig.value('plc', 'plc_crc_errors') or 0) >= 3,
+    rig.spin_until(lambda: rig.counter('plc', 'crc_burst_trips') >= 1
+                   and rig.counter('plc', 'plc_crc_errors') >= 3,
                    'the trip in /diagnostics')
     rig.drive()                                                     # re-armed by the bridge
 
@@ -312,7 +278,7 @@ def test_plc_crc_burst_trip_is_reported_and_rearmed(rig: Rig) -> None:
 def test_emergency_stop_needs_a_zero_speed_command(rig: Rig) -> None:
     rig.drive()
     rig.plc.set_estop(True)
-    rig.spin_until(lambda: rig.value('plc', 'estop') == 'true' and rig.level('plc') == 'ERROR',
+    rig.spin_until(lambda: rig.value('plc', 'estop') == 'true' and rig.level('plc') == ERROR,
                    'the e-stop in /diagnostics')
     rig.spin_until(lambda: abs(rig.plc.actuators.v) < 1e-3, 'the wheel at standstill')
     rig.plc.set_estop(False)
@@ -333,28 +299,28 @@ def test_port_vanishing_and_returning_resumes(rig: Rig) -> None:
     rig.plc.vanish()
     rig.spin_until(lambda: rig.value('serial link', 'connected') == 'false',
                    'the port loss in /diagnostics')
-    assert rig.level('serial link') == 'ERROR'
+    assert rig.level('serial link') == ERROR
     rig.spin_until(lambda: rig.plc.watchdog_tripped, 'the PLC watchdog')
     rig.plc.reappear()
     t0 = time.monotonic()
     rig.drive()
     assert rig.frames_since(t0)
     rig.spin_until(lambda: int(rig.value('serial link', 'opens')) == opens + 1
-                   and rig.level('serial link') == 'OK'
-                   and int(rig.value('plc', 'watchdog_trips')) >= 1, 'the reconnect')
-    assert rig.proc.poll() is None
+                   and rig.level('serial link') == OK
+                   and rig.counter('plc', 'watchdog_trips') >= 1, 'the reconnect')
+    assert rig.bridge.running
 
 
 @pytest.mark.dds
 def test_missing_port_at_start_is_retried(make_rig: Callable[..., Rig]) -> None:
     rig = make_rig('missing', port_present=False)
-    rig.spin_until(lambda: rig.level('serial link') == 'ERROR'
+    rig.spin_until(lambda: rig.level('serial link') == ERROR
                    and rig.value('serial link', 'connected') == 'false', 'the missing port')
     rig.spin_for(0.5)                                               # a few re-open attempts
-    assert rig.proc.poll() is None
+    assert rig.bridge.running
     rig.plc.reappear()
     rig.drive()
-    rig.spin_until(lambda: rig.level('serial link') == 'OK', 'the link up')
+    rig.spin_until(lambda: rig.level('serial link') == OK, 'the link up')
     assert rig.log_lines('PLC port down') == 1                      # logged once
 
 
@@ -362,9 +328,9 @@ def test_missing_port_at_start_is_retried(make_rig: Callable[..., Rig]) -> None:
 def test_killed_bridge_makes_the_plc_brake(make_rig: Callable[..., Rig]) -> None:
     rig = make_rig('kill')
     rig.drive(0.8, 0.0)
-    rig.proc.send_signal(signal.SIGKILL)
+    rig.bridge.proc.send_signal(signal.SIGKILL)
     t_kill = time.monotonic()
-    rig.proc.wait(timeout=5.0)
+    rig.bridge.wait(5.0)
     rig.spin_until(lambda: rig.plc.watchdog_tripped, 'the PLC watchdog')
     assert WATCHDOG_TIMEOUT <= rig.plc.trip_time - rig.plc.last_valid_rx \
         <= WATCHDOG_TIMEOUT + rig.plc.cycle + 1e-6
@@ -381,8 +347,8 @@ def test_shutdown_sends_a_safe_last_frame(make_rig: Callable[..., Rig],
                                           sig: signal.Signals) -> None:
     rig = make_rig(sig.name)
     rig.drive(0.5, 0.3)
-    rig.proc.send_signal(sig)
-    assert rig.proc.wait(timeout=10.0) == 0
+    assert rig.bridge.stop(sig, timeout=10.0) == 0
+
     _, last = rig.frames[-1]
     assert (last.v, last.enable) == (0.0, False)
     assert rig.plc.state is PlcState.DISABLED                       # stopped, not tripped

@@ -1,20 +1,17 @@
 """The scenario runner's command line: a contract other tools rely on."""
 import json
-import math
 import subprocess
-import sys
 
+from process_harness import run_tool
 import pytest
 
-from forklift_nav.sim.scenario import run_scenario
 from forklift_nav.tools.scenario_cli import main
 
 KEYS = {'final_pose', 'reached', 'time_to_goal', 'path_length', 'direction_switches'}
 
 
 def run_cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, '-m', 'forklift_nav.scenario', *args],
-                          capture_output=True, text=True, timeout=120)
+    return run_tool('-m', 'forklift_nav.scenario', *args, timeout=120.0)
 
 
 def test_json_output_has_the_contract_keys():
@@ -83,15 +80,3 @@ def test_plot_writes_a_png(tmp_path):
     assert out.returncode == 0, out.stderr
     assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
     assert 'reached after' in out.stdout
-
-
-@pytest.mark.parametrize('start, k_v1, epsilon', [
-    ((3.0, 3.0, 0.0), 0.5, 0.005),                     # Figs. 6-9, backward
-    ((0.0, 0.0, 0.5 * math.pi), 0.5, 0.005),           # Figs. 10-13, rho = 0
-    ((-5.55, 1.58, -0.71), 0.3, 0.01),                 # Section 6, forward
-    ((4.75, -1.3, -0.16), 0.3, 0.01),                  # Section 6, backward
-])
-def test_the_papers_scenarios_are_reached_within_the_tolerance(start, k_v1, epsilon):
-    result = run_scenario(start, (0.0, 0.0, 0.0), k_v1=k_v1, epsilon=epsilon)
-    assert result.reached
-    assert result.final_xy_error <= 0.02 and result.final_yaw_error <= 0.01

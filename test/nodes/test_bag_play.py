@@ -1,7 +1,9 @@
-"""`bag_play` as a real process: a recorded run played into a live `configuration_controller`
-gives back the recorded commands, matched by stamp, to the last bit; bags written the way
-`ros2 bag record` writes them (MCAP and sqlite3) play with their bytes, timing and QoS, with
-/clock; --rate, --start-offset, --loop and --topics; bad bags fail in one line.
+"""`bag_play` as a real process.
+
+A recorded run played into a live `configuration_controller` gives back the recorded commands,
+matched by stamp, to the last bit; bags written the way `ros2 bag record` writes them (MCAP and
+sqlite3) play with their bytes, timing and QoS, with /clock; --rate, --start-offset, --loop
+and --topics; bad bags fail in one line.
 """
 from __future__ import annotations
 
@@ -11,20 +13,13 @@ import shutil
 import signal
 import time
 
-from bag_fixtures import (
-    NAMESPACE,
-    Processes,
-    read_bag,
-    recorded_run,
-    Ros,
-    run_tool,
-    stamp_ns,
-    write_drive_bag,
-)
+from bag_fixtures import NAMESPACE, read_bag, recorded_run, stamp_ns, write_drive_bag
 from geometry_msgs.msg import PoseStamped
+from process_harness import Processes, ros_args, run_tool
 import pytest
 from rclpy.qos import qos_profile_sensor_data, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
+from ros_harness import RosTestNode
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
@@ -34,8 +29,8 @@ FLOAT_PRECISION = 1e-12
 
 
 @pytest.fixture(scope='module')
-def ros() -> Iterator[Ros]:
-    node = Ros('bag_play_test')
+def ros() -> Iterator[RosTestNode]:
+    node = RosTestNode('bag_play_test')
     yield node
     node.close()
 
@@ -43,7 +38,7 @@ def ros() -> Iterator[Ros]:
 class Received:
     """Raw messages of some topics with their arrival times; subscriptions go at teardown."""
 
-    def __init__(self, ros: Ros) -> None:
+    def __init__(self, ros: RosTestNode) -> None:
         self.ros = ros
         self.messages: dict[str, list[tuple[float, bytes]]] = {}
         self._subscriptions = []
@@ -62,24 +57,17 @@ class Received:
 
 
 @pytest.fixture
-def received(ros: Ros) -> Iterator[Received]:
+def received(ros: RosTestNode) -> Iterator[Received]:
     listener = Received(ros)
     yield listener
     listener.close()
-
-
-def _run_until_exit(ros: Ros, process, timeout: float, also=None) -> int:
-    """Spin until the process exits (calling `also` on the way); its exit code."""
-    ros.spin_until(lambda: (also() if also else None, process.proc.poll() is not None)[1],
-                   timeout, f'{process.proc.args[0]} to finish')
-    return process.stop()
 
 
 # --- into the live controller ------------------------------------------------------------
 
 @pytest.mark.dds
 def test_a_live_controller_fed_by_bag_play_gives_the_recorded_commands(
-        tmp_path_factory, ros: Ros, processes: Processes, received: Received) -> None:
+        tmp_path_factory, ros: RosTestNode, processes: Processes, received: Received) -> None:
     run = recorded_run(tmp_path_factory)
     bag = read_bag(run.bag)
     poses = [stamp_ns(deserialize_message(d, PoseStamped).header.stamp)
@@ -91,14 +79,14 @@ def test_a_live_controller_fed_by_bag_play_gives_the_recorded_commands(
     after_goal = [s for s in poses[run.goal_after:] if s in recorded]
     assert len(after_goal) > 100
 
-    processes.start('configuration_controller', '--ros-args', '-r', f'__ns:={NAMESPACE}')
+    processes.start('configuration_controller', *ros_args(NAMESPACE))
     received.listen(f'{NAMESPACE}/drive_command', JointState, QoSProfile(depth=500))
     ros.spin_until(lambda: ros.node.count_publishers(f'{NAMESPACE}/drive_command') >= 1
-                   and ros.node.count_subscribers(f'{NAMESPACE}/pose') >= 1, 30.0,
-                   'the controller')
+                   and ros.node.count_subscribers(f'{NAMESPACE}/pose') >= 1,
+                   'the controller', 30.0)
     player = processes.start('bag_play', str(run.bag), '--topics', f'{NAMESPACE}/pose',
                              f'{NAMESPACE}/goal_pose', '--wait-for-subscribers', '--rate', '2')
-    assert _run_until_exit(ros, player, 60.0) == 0, player.output()
+    assert ros.spin_until_exit(player, 60.0) == 0, player.output()
 
     live = {}
 
@@ -108,7 +96,7 @@ def test_a_live_controller_fed_by_bag_play_gives_the_recorded_commands(
             live.setdefault(stamp_ns(msg.header.stamp), (msg.velocity[1], msg.position[0]))
         received.messages[f'{NAMESPACE}/drive_command'].clear()
         return all(s in live for s in after_goal)
-    ros.spin_until(answered, 10.0, 'the controller to answer every pose after the goal')
+    ros.spin_until(answered, 'the controller to answer every pose after the goal', 10.0)
     matched = [s for s in recorded if s in live]
     assert len(matched) >= len(poses) - 3
     for stamp in matched:
@@ -121,7 +109,7 @@ def test_a_live_controller_fed_by_bag_play_gives_the_recorded_commands(
 
 @pytest.mark.dds
 @pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
-def test_plays_a_bag_as_ros2_bag_record_writes_it(tmp_path: Path, ros: Ros,
+def test_plays_a_bag_as_ros2_bag_record_writes_it(tmp_path: Path, ros: RosTestNode,
                                                   processes: Processes, received: Received,
                                                   storage: str) -> None:
     ns = f'/rb2_{storage}'
@@ -137,14 +125,16 @@ def test_plays_a_bag_as_ros2_bag_record_writes_it(tmp_path: Path, ros: Ros,
     player = processes.start('bag_play', str(drive.bag), '--wait-for-subscribers',
                              '--clock', '50', '--topics', f'{ns}/pose', f'{ns}/goal_pose',
                              f'{ns}/drive_command')
-    offered = {}
 
-    def note_qos() -> None:
-        for topic in (f'{ns}/pose', f'{ns}/goal_pose'):
-            for info in ros.node.get_publishers_info_by_topic(topic):
-                if info.node_name == 'bag_play':
-                    offered[topic] = info.qos_profile.reliability
-    assert _run_until_exit(ros, player, 30.0, note_qos) == 0, player.output()
+    def offers() -> dict[str, ReliabilityPolicy]:
+        """What bag_play offers on the played topics (seen only while it runs)."""
+        return {topic: info.qos_profile.reliability
+                for topic in (f'{ns}/pose', f'{ns}/goal_pose')
+                for info in ros.node.get_publishers_info_by_topic(topic)
+                if info.node_name == 'bag_play'}
+    offered = ros.spin_until(lambda: len(o := offers()) == 2 and o, "bag_play's publishers",
+                             30.0)
+    assert ros.spin_until_exit(player, 30.0) == 0, player.output()
     assert offered == {f'{ns}/pose': ReliabilityPolicy.BEST_EFFORT,
                        f'{ns}/goal_pose': ReliabilityPolicy.RELIABLE}
 
@@ -152,7 +142,7 @@ def test_plays_a_bag_as_ros2_bag_record_writes_it(tmp_path: Path, ros: Ros,
     for topic, timestamp, data in drive.messages:
         expected.setdefault(topic, []).append((timestamp, data))
     ros.spin_until(lambda: len(received.messages[f'{ns}/drive_command'])
-                   == len(expected[f'{ns}/drive_command']), 5.0, 'every command')
+                   == len(expected[f'{ns}/drive_command']), 'every command', 5.0)
     for topic in (f'{ns}/goal_pose', f'{ns}/drive_command'):      # reliable: all, as recorded
         assert [d for _, d in received.messages[topic]] == [d for _, d in expected[topic]]
     poses = [d for _, d in received.messages[f'{ns}/pose']]       # best effort: in order
@@ -172,8 +162,8 @@ def test_plays_a_bag_as_ros2_bag_record_writes_it(tmp_path: Path, ros: Ros,
 
 
 @pytest.mark.dds
-def test_rate_start_offset_loop_and_sigterm(tmp_path: Path, ros: Ros, processes: Processes,
-                                            received: Received) -> None:
+def test_rate_start_offset_loop_and_sigterm(tmp_path: Path, ros: RosTestNode,
+                                            processes: Processes, received: Received) -> None:
     drive = write_drive_bag(tmp_path / 'short', namespace='/loop', seconds=1.0)
     later = [d for name, t, d in drive.messages
              if name == '/loop/drive_command' and t >= drive.start_ns + 500_000_000]
@@ -181,9 +171,10 @@ def test_rate_start_offset_loop_and_sigterm(tmp_path: Path, ros: Ros, processes:
     received.listen('/loop/pose', PoseStamped, qos_profile_sensor_data)
     player = processes.start('bag_play', str(drive.bag), '--topics', 'drive_command',
                              '--rate', '4', '--start-offset', '0.5', '--loop',
-                             '--wait-for-subscribers', '--ros-args', '-r', '__ns:=/loop')
+                             '--wait-for-subscribers', *ros_args('/loop'))
     commands = received.messages['/loop/drive_command']
-    ros.spin_until(lambda: len(commands) >= 3 * len(later), 30.0, 'three loops')
+    ros.spin_until(lambda: len(commands) >= 3 * len(later), 'three loops', 30.0)
+
     assert player.stop(signal.SIGTERM) == 0, player.output()
     assert [d for _, d in commands[:3 * len(later)]] == 3 * later   # from the offset, looped
     assert received.messages['/loop/pose'] == []                    # --topics: only that one

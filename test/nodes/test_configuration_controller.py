@@ -10,12 +10,13 @@ import math
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
+from process_harness import Processes, ros_args
 import pytest
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import qos_profile_system_default, QoSProfile
-from ros_harness import namespace, NodeProcess, RosTestNode
+from ros_harness import namespace, RosTestNode
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
@@ -31,12 +32,11 @@ R = PARAMS['truck.wheel_radius']
 class Rig(RosTestNode):
     """The controller process and a test node wired to its topics."""
 
-    def __init__(self, log_dir) -> None:
+    def __init__(self, processes: Processes) -> None:
         super().__init__('controller_test')
         self.ns = namespace('cc')
-        self.process = NodeProcess('configuration_controller', [
-            '--ros-args', '-r', f'__ns:={self.ns}', '--params-file',
-            str(default_params_file())], log_dir)
+        self.process = processes.start('configuration_controller', *ros_args(
+            self.ns, params_file=default_params_file()))
         node = self.node
         self.pose_pub = node.create_publisher(PoseStamped, f'{self.ns}/pose',
                                               qos_profile_system_default)
@@ -52,8 +52,8 @@ class Rig(RosTestNode):
         self.params = AsyncParameterClient(node, f'{self.ns}/configuration_controller')
         self.spin_until(lambda: self.pose_pub.get_subscription_count()
                         and self.goal_pub.get_subscription_count()
-                        and self.commands is not None and self.node.count_publishers(
-                            f'{self.ns}/drive_command'), 'the controller to start')
+                        and self.node.count_publishers(f'{self.ns}/drive_command'),
+                        'the controller to start')
         self.stamp_ns = 1_000_000_000
 
     def pose_msg(self, pose: Pose2D, frame: str = 'map') -> PoseStamped:
@@ -94,15 +94,21 @@ class Rig(RosTestNode):
         return {kv.key: kv.value for kv in self.statuses[-1].values}
 
     def close(self) -> None:
-        assert self.process.stop() == 0, self.process.output()
+        code = self.process.stop()
         super().close()
+        assert code == 0, self.process.output()
 
 
 @pytest.fixture(scope='module')
 def rig(tmp_path_factory) -> Iterator[Rig]:
-    r = Rig(tmp_path_factory.mktemp('controller'))
-    yield r
-    r.close()
+    processes = Processes(tmp_path_factory.mktemp('controller'))
+    try:
+        r = Rig(processes)
+        yield r
+        r.close()
+    finally:
+        processes.stop_all()
+
 
 
 def v_delta(command: JointState) -> tuple[float, float]:
@@ -154,9 +160,7 @@ def test_an_empty_frame_goal_and_the_cancel_service_stop_the_truck(rig: Rig) -> 
     rig.send_goal(Pose2D(0.0, 0.0, 0.0))
     rig.drive(Pose2D(-3.0, 0.0, 0.0), 5)
     assert rig.spin_until(lambda: rig.cancel.service_is_ready(), 'the cancel service')
-    future = rig.cancel.call_async(Trigger.Request())
-    rig.spin_until(future.done, 'the cancel reply')
-    assert future.result().success
+    assert rig.result(rig.cancel.call_async(Trigger.Request()), 'the cancel reply').success
     assert v_delta(rig.drive(Pose2D(-3.0, 0.0, 0.0), 1)[0])[0] == 0.0
 
 
@@ -188,15 +192,13 @@ def test_a_pose_jump_stops_the_truck(rig: Rig) -> None:
 
 def test_a_parameter_change_breaking_section_4_is_refused(rig: Rig) -> None:
     assert rig.spin_until(lambda: rig.params.services_are_ready(), 'the parameter services')
-    future = rig.params.set_parameters([Parameter('k_v2', value=12.0)])
-    rig.spin_until(future.done, 'the parameter reply')
-    (result,) = future.result().results
+    (result,) = rig.result(rig.params.set_parameters([Parameter('k_v2', value=12.0)]),
+                           'the parameter reply').results
     assert not result.successful and 'k_v2 = 12 is not < 1/T = 10' in result.reason
-    future = rig.params.set_parameters([Parameter('k_v1', value=0.3)])
-    rig.spin_until(future.done, 'the parameter reply')
-    assert future.result().results[0].successful
-    future = rig.params.get_parameters(['k_v1', 'k_v2'])
-    rig.spin_until(future.done, 'the parameter values')
+    assert rig.result(rig.params.set_parameters([Parameter('k_v1', value=0.3)]),
+                      'the parameter reply').results[0].successful
+    got = rig.result(rig.params.get_parameters(['k_v1', 'k_v2']), 'the parameter values')
     values = [Parameter.from_parameter_msg(ParameterMsg(name=n, value=v)).value
-              for n, v in zip(['k_v1', 'k_v2'], future.result().values, strict=True)]
+              for n, v in zip(['k_v1', 'k_v2'], got.values, strict=True)]
+
     assert values == [0.3, 5.0]

@@ -27,7 +27,7 @@ from forklift_nav.plc.protocol import (
     TYPE_FEEDBACK,
 )
 
-DOC = Path(__file__).resolve().parent.parent / 'docs' / 'plc-protocol.md'
+DOC = Path(__file__).resolve().parents[2] / 'docs' / 'plc-protocol.md'
 
 # The test vectors of docs/plc-protocol.md section 8, copied by hand: the document is the
 # reference, so the codec must reproduce it (and test_vectors_are_in_the_document checks the
@@ -55,9 +55,11 @@ FEEDBACK_VECTORS = [
 
 
 def crc16_modbus_reference(data: bytes) -> int:
-    """CRC-16/MODBUS straight from its Rocksoft model (width 16, poly 0x8005, init 0xFFFF,
-    refin, refout, xorout 0): MSB-first register with explicit bit reflection, not the
-    codec's reflected table."""
+    """CRC-16/MODBUS straight from its Rocksoft model, not from the codec's reflected table.
+
+    Width 16, poly 0x8005, init 0xFFFF, refin, refout, xorout 0: an MSB-first register with
+    explicit bit reflection.
+    """
     def reflect(value: int, bits: int) -> int:
         return int(format(value, f'0{bits}b')[::-1], 2)
     crc = 0xFFFF

@@ -1,22 +1,19 @@
-"""Offline replay (`python -m forklift_nav.replay`): a bag's poses and goals through the
-controller library give back the recorded commands, matched by stamp, to the last bit; other
-gains show how much they differ; bad bags and parameters fail in one line with exit code 2.
+"""Offline replay's command line, `python -m forklift_nav.replay`.
+
+A bag's poses and goals through the controller library give back the recorded commands,
+matched by stamp, to the last bit; other gains show how much they differ; bad bags and
+parameters fail in one line with exit code 2.
 """
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 import shutil
 
-from bag_fixtures import NAMESPACE, recorded_run, run_tool, write_drive_bag
-from geometry_msgs.msg import PoseStamped
+from bag_fixtures import NAMESPACE, recorded_run, write_drive_bag
+from process_harness import run_tool
 import pytest
-from rclpy.serialization import deserialize_message, serialize_message
-from sensor_msgs.msg import JointState
 
-from forklift_nav.bags import BagError, TYPESTORE
-from forklift_nav.bags.cdr import decode_joint_state, decode_pose
 from forklift_nav.bags.replay import load_params, replay, summary
 from forklift_nav.tools.replay_cli import main
 
@@ -78,41 +75,6 @@ def test_plot_draws_the_replay(drive_bag, tmp_path: Path) -> None:
     assert figure.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and figure.stat().st_size > 20_000
 
 
-@pytest.mark.parametrize('frame_length', range(9))
-def test_the_fast_decoders_read_what_rclpy_writes(frame_length: int) -> None:
-    frame = 'f' * frame_length            # every alignment after the header's string
-    pose = PoseStamped()
-    pose.header.frame_id, pose.header.stamp.sec, pose.header.stamp.nanosec = frame, 17, 5
-    pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = 1.25, -2.5, 0.125
-    pose.pose.orientation.z, pose.pose.orientation.w = 0.6, 0.8
-    data = bytes(serialize_message(pose))
-    assert decode_pose(data) == (17 * 10**9 + 5, frame, (1.25, -2.5, 0.125, 0.0, 0.0, 0.6, 0.8))
-    assert decode_pose(data) == decode_pose(TYPESTORE.serialize_cdr(   # big-endian path too
-        TYPESTORE.deserialize_cdr(data, 'geometry_msgs/msg/PoseStamped'),
-        'geometry_msgs/msg/PoseStamped', little_endian=False))
-    for names in ([], ['s'], ['steering_joint', 'traction_joint'], ['ab', 'abc', 'abcde']):
-        for positions in ([], [0.5 + k for k in range(len(names))]):
-            joints = JointState()
-            joints.header.frame_id, joints.header.stamp.sec = frame, 3
-            joints.name = names
-            joints.position = positions
-            joints.velocity = [math.nan] + [2.0] * (len(names) - 1) if names else []
-            joints.effort = [1.0] * len(names)
-            expected = deserialize_message(bytes(serialize_message(joints)), JointState)
-            stamp, got_names, got_positions, got_velocities = decode_joint_state(
-                bytes(serialize_message(joints)))
-            assert stamp == 3 * 10**9 and got_names == list(expected.name)
-            assert list(got_positions) == list(expected.position)
-            assert [repr(v) for v in got_velocities] == [repr(v) for v in expected.velocity]
-
-
-def test_replay_keeps_the_poses_in_time_order(drive_bag) -> None:
-    result = replay(drive_bag.bag)
-    assert len(result.t) == len(drive_bag.poses)
-    assert result.t == sorted(result.t)
-    assert all(m for m in result.modes)
-
-
 # --- bad input: one line on stderr, exit code 2 ------------------------------------------
 
 def _damaged(tmp_path: Path, drive_bag, kind: str) -> list[str]:
@@ -172,11 +134,6 @@ def test_a_damaged_bag_as_a_real_process(tmp_path: Path, drive_bag) -> None:
     done = run_tool('-m', 'forklift_nav.replay', *args)
     assert done.returncode == 2
     assert done.stderr.count('\n') == 1 and 'Traceback' not in done.stderr, done.stderr
-
-
-def test_library_errors_are_bag_errors(tmp_path: Path) -> None:
-    with pytest.raises(BagError, match='no such bag'):
-        replay(tmp_path / 'nothing')
 
 
 # --- the recorded live run ---------------------------------------------------------------

@@ -1,0 +1,78 @@
+"""The configuration controller's parameters, and the truck's that every node shares.
+
+`TRUCK`, `LIMITS` and `JOINTS` are the `/**` values of `config/forklift_nav.yaml`: each node
+that needs one declares it from here, so all nodes agree. `CONTROLLER` is the schema of the
+`configuration_controller` node (`forklift_nav.params.schema`); its values build
+`ControllerConfig` and `SupervisorConfig`.
+"""
+from __future__ import annotations
+
+from forklift_nav.params.schema import Param, Schema
+
+WHEELBASE = Param('truck.wheelbase', 1.3, 'l, O_b (front axle midpoint) to the drive wheel',
+                  'm', 0.1, 10.0)
+WHEEL_RADIUS = Param('truck.wheel_radius', 0.15, 'r_r of the drive wheel: v = omega r_r', 'm',
+                     0.01, 1.0)
+TRUCK = (WHEELBASE, WHEEL_RADIUS)
+
+V_MAX = Param('limits.v_max', 1.5, '|v| limit of the drive wheel', 'm/s', 0.0, 10.0)
+DELTA_MAX = Param('limits.delta_max', 1.5708, '|delta| limit', 'rad', 0.0, 1.5718)
+LIMITS = (
+    V_MAX,
+    Param('limits.a_max', 1.0, '|dv/dt| limit', 'm/s^2', 0.0, 1000.0),
+    DELTA_MAX,
+    Param('limits.delta_rate_max', 1.5, '|d delta/dt| limit', 'rad/s', 0.0, 1000.0),
+    Param('limits.steering_error_max', 0.35, 'no wheel speed while the wheel is this far off',
+          'rad', 0.0, 1.5708),
+    Param('limits.turn_rate_max', 0.6, '|dtheta/dt| when turning in place', 'rad/s', 0.0,
+          10.0),
+)
+
+JOINTS = (
+    Param('traction_joint', 'traction_joint', 'JointState name of the drive wheel'),
+    Param('steering_joint', 'steering_joint', 'JointState name of the steering axis'),
+)
+
+CONTROLLER = Schema('configuration_controller', (
+    Param('law', 'robust', 'robust (79)-(85) or nominal (51)-(55)',
+          choices=('robust', 'nominal')),
+    Param('period', 0.1, 'T, the pose period the gain condition is checked against', 's',
+          0.01, 1.0),
+    Param('k_v1', 0.5, 'k_v1 of (44)', '1/s', 0.0, 10.0),
+    Param('k_v2', 5.0, 'k_v2 of (45); 2 k_v1 < k_v2 < 1/T', '1/s', 0.0, 100.0),
+    Param('k_v3', 0.2, 'bound of the robust term (74)-(75)', 'm/s', 0.0, 2.0),
+    Param('epsilon', 0.005, 'boundary layer of (74)-(75)', '1/s', 0.0, 1.0),
+    Param('k_bar', 0.1, 'bound of the modelling errors; 2 k_bar < 2 k_v1', '', 0.0, 10.0),
+    Param('k_theta', 3.0, 'heading gain when turning in place; k_theta T < 1', '1/s', 0.0,
+          100.0),
+    Param('phi_max', 0.9, "|phi| saturation in alpha'", '', 0.0, 1e9),
+    Param('xy_tolerance', 0.02, 'goal reached: position', 'm', 0.0, 1.0),
+    Param('yaw_tolerance', 0.01, 'goal reached: heading', 'rad', 0.0, 1.0),
+    Param('settle_time', 1.0, 'the pose is held within the tolerance this long', 's', 0.0,
+          10.0),
+    Param('final_radius', 0.5, 'below it the laws give way to the final approach; 0: laws only',
+          'm', 0.0, 10.0),
+    Param('hold_samples', 3, 'poses averaged while standing in the final approach', '', 1, 100),
+    Param('approach_speed', 0.3, 'speed of the straight final approach', 'm/s', 0.0, 2.0),
+    Param('direction_hysteresis', 0.2, '|alpha| past pi/2 before the direction flips', 'rad',
+          0.0, 1.5),
+    Param('direction_confirm', 3, 'samples past the hysteresis before the direction flips', '',
+          1, 100),
+    Param('escape_speed', 0.1, 'v_epsilon of Remark 2', 'm/s', 0.0, 1.0),
+    Param('escape_time', 1.0, 't_epsilon of Remark 2', 's', 0.0, 10.0),
+    Param('progress_timeout', 15.0, 'without rho falling 10 %, fall back to turn-drive-turn',
+          's', 0.0, 600.0),
+    Param('frame_id', 'map', 'frame of poses and goals; goals in other frames are refused',
+          read_only=True),
+    Param('pose_timeout', 0.3, 'no pose for this long: stop and report a fault', 's', 0.0,
+          10.0),
+    Param('jump_margin', 0.1, 'a pose further than v_max dt 1.5 + this from the last: stop',
+          'm', 0.0, 10.0),
+    Param('workspace.x_min', -50.0, 'goals with x below are refused', 'm', -1e6, 1e6),
+    Param('workspace.x_max', 50.0, 'goals with x above are refused', 'm', -1e6, 1e6),
+    Param('workspace.y_min', -50.0, 'goals with y below are refused', 'm', -1e6, 1e6),
+    Param('workspace.y_max', 50.0, 'goals with y above are refused', 'm', -1e6, 1e6),
+    *TRUCK,
+    *LIMITS,
+    *JOINTS,
+))
