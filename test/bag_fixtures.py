@@ -160,9 +160,11 @@ def _record_loop(directory: Path, storage: str) -> RecordedRun:
         sim = SimTruck(ros)
         node = ros.node
         # Everyone matched before the first pose: the controller and the recorder on pose
-        # and goal_pose, the recorder on every topic that has a publisher.
+        # and goal_pose, the recorder on every topic that has a publisher, and this node on
+        # the controller's drive_command (else the first commands can pass it by).
         ros.spin_until(lambda: (
-            sim.pose_pub.get_subscription_count() >= 2
+            node.count_publishers(f'{NAMESPACE}/drive_command') >= 1
+            and sim.pose_pub.get_subscription_count() >= 2
             and sim.goal_pub.get_subscription_count() >= 2
             and sim.true_pub.get_subscription_count() >= 1
             and node.count_subscribers(f'{NAMESPACE}/drive_command') >= 2

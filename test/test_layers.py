@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import ast
 from collections.abc import Collection, Iterator, Mapping
+import functools
 from pathlib import Path
 
 import pytest
@@ -105,7 +106,12 @@ def cycles(graph: Mapping[str, set[str]]) -> list[list[str]]:
 
 
 def package_sources() -> dict[str, str]:
-    """{module name: source} of every module of the package."""
+    """{module name: source} of every module of the package (a fresh dict each call)."""
+    return dict(_read_package())
+
+
+@functools.cache
+def _read_package() -> dict[str, str]:
     return {module_name(path): path.read_text() for path in sorted(PACKAGE.rglob('*.py'))}
 
 

@@ -30,7 +30,7 @@ from forklift_nav.nav200.session import (
 from forklift_nav.ports.serial_link import SerialLink
 
 TIMEOUT = 0.2  # the reply timeout in these tests (the driver's default is 0.5 s)
-CONFIG = DriverConfig(rate=20.0, timeout=TIMEOUT)
+CONFIG = DriverConfig(rate=40.0, timeout=TIMEOUT)   # fast polls: short tests
 HEADING = 0.5
 
 
@@ -183,7 +183,7 @@ def test_setup_goes_standby_version_positioning_layer_then_polls(make, sliding_m
 
 
 def test_polls_at_the_configured_rate_and_a_late_slot_restarts_the_schedule(make) -> None:
-    rig = make(dataclasses.replace(CONFIG, timeout=0.5))
+    rig = make(dataclasses.replace(CONFIG, rate=20.0, timeout=0.5))
     rig.wait_for_fixes(25)
     polled = [t for t, code in rig.requests if code == 'PP']
     assert statistics.median(b - a for a, b in itertools.pairwise(polled[-20:])) \
