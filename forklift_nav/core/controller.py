@@ -174,6 +174,7 @@ class ConfigurationController:
         self._travelled = 0.0
         self._align_tolerance = 0.0
         self._held: list[Pose2D] = []
+        self._reached_before_fault = False
 
     def reconfigure(self, config: ControllerConfig) -> None:
         """Take new gains, limits or tolerances; the goal and the mode are kept."""
@@ -182,6 +183,7 @@ class ConfigurationController:
     def set_goal(self, goal: Pose2D) -> None:
         """A new goal replaces the old one; the direction is chosen at the next pose."""
         self.goal = goal
+        self._reached_before_fault = False
         self.mode = Mode.STARTING
         self._direction_pending = True
         self._forced = False
@@ -189,17 +191,28 @@ class ConfigurationController:
     def cancel(self) -> None:
         """Forget the goal and stop."""
         self.goal = None
+        self._reached_before_fault = False
         self.mode = Mode.IDLE
 
     def fault(self) -> DriveCommand:
         """Stop at once (stale or jumping pose, ...); call `resume` when the cause is gone."""
+        if self.mode is not Mode.STOPPED:
+            self._reached_before_fault = self.mode is Mode.REACHED
         self.mode = Mode.STOPPED
         self.command = DriveCommand(0.0, self.command.delta)
         return self.command
 
     def resume(self) -> None:
-        """Leave a fault stop: go on to the goal, choosing the direction anew."""
-        if self.mode is Mode.STOPPED:
+        """Leave a fault stop: go on to the goal, choosing the direction anew.
+
+        A goal that was reached stays reached: the truck holds zero until the next goal,
+        whatever faults came and went (a pose noisier after the fault must not start it).
+        """
+        if self.mode is not Mode.STOPPED:
+            return
+        if self._reached_before_fault:
+            self.mode = Mode.REACHED
+        else:
             self.mode = Mode.IDLE if self.goal is None else Mode.STARTING
             self._direction_pending = True
 

@@ -4,28 +4,35 @@
 that needs one declares it from here, so all nodes agree. `CONTROLLER` is the schema of the
 `configuration_controller` node (`forklift_nav.params.schema`); its values build
 `ControllerConfig` and `SupervisorConfig`.
+
+Safety values (the truck's geometry and limits, the pose checks, the workspace) are read-only:
+they change only with a restart on a params file, never over the parameter service, and their
+ranges are what a 1.5 t truck can physically do, so that no value switches a check off.
 """
 from __future__ import annotations
 
 from forklift_nav.params.schema import Param, Schema
 
 WHEELBASE = Param('truck.wheelbase', 1.3, 'l, O_b (front axle midpoint) to the drive wheel',
-                  'm', 0.1, 10.0)
+                  'm', 0.3, 4.0, read_only=True)
 WHEEL_RADIUS = Param('truck.wheel_radius', 0.15, 'r_r of the drive wheel: v = omega r_r', 'm',
-                     0.01, 1.0)
+                     0.05, 0.6, read_only=True)
 TRUCK = (WHEELBASE, WHEEL_RADIUS)
 
-V_MAX = Param('limits.v_max', 1.5, '|v| limit of the drive wheel', 'm/s', 0.0, 10.0)
-DELTA_MAX = Param('limits.delta_max', 1.5708, '|delta| limit', 'rad', 0.0, 1.5718)
+V_MAX = Param('limits.v_max', 1.5, '|v| limit of the drive wheel', 'm/s', 0.05, 3.0,
+              read_only=True)
+DELTA_MAX = Param('limits.delta_max', 1.5708, '|delta| limit', 'rad', 0.1, 1.5718,
+                  read_only=True)
 LIMITS = (
     V_MAX,
-    Param('limits.a_max', 1.0, '|dv/dt| limit', 'm/s^2', 0.0, 1000.0),
+    Param('limits.a_max', 1.0, '|dv/dt| limit', 'm/s^2', 0.05, 2.0, read_only=True),
     DELTA_MAX,
-    Param('limits.delta_rate_max', 1.5, '|d delta/dt| limit', 'rad/s', 0.0, 1000.0),
+    Param('limits.delta_rate_max', 1.5, '|d delta/dt| limit', 'rad/s', 0.05, 3.0,
+          read_only=True),
     Param('limits.steering_error_max', 0.35, 'no wheel speed while the wheel is this far off',
-          'rad', 0.0, 1.5708),
-    Param('limits.turn_rate_max', 0.6, '|dtheta/dt| when turning in place', 'rad/s', 0.0,
-          10.0),
+          'rad', 0.05, 1.5708, read_only=True),
+    Param('limits.turn_rate_max', 0.6, '|dtheta/dt| when turning in place', 'rad/s', 0.05,
+          1.5, read_only=True),
 )
 
 JOINTS = (
@@ -64,14 +71,14 @@ CONTROLLER = Schema('configuration_controller', (
           's', 0.0, 600.0),
     Param('frame_id', 'map', 'frame of poses and goals; goals in other frames are refused',
           read_only=True),
-    Param('pose_timeout', 0.3, 'no pose for this long: stop and report a fault', 's', 0.0,
-          10.0),
+    Param('pose_timeout', 0.3, 'no pose for this long: stop and report a fault', 's', 0.05,
+          1.0, read_only=True),
     Param('jump_margin', 0.1, 'a pose further than v_max dt 1.5 + this from the last: stop',
-          'm', 0.0, 10.0),
-    Param('workspace.x_min', -50.0, 'goals with x below are refused', 'm', -1e6, 1e6),
-    Param('workspace.x_max', 50.0, 'goals with x above are refused', 'm', -1e6, 1e6),
-    Param('workspace.y_min', -50.0, 'goals with y below are refused', 'm', -1e6, 1e6),
-    Param('workspace.y_max', 50.0, 'goals with y above are refused', 'm', -1e6, 1e6),
+          'm', 0.01, 1.0, read_only=True),
+    *(Param(f'workspace.{name}', default, f'goals with {name[0]} {side} are refused', 'm',
+            -1e4, 1e4, read_only=True)
+      for name, default, side in (('x_min', -50.0, 'below'), ('x_max', 50.0, 'above'),
+                                  ('y_min', -50.0, 'below'), ('y_max', 50.0, 'above'))),
     *TRUCK,
     *LIMITS,
     *JOINTS,

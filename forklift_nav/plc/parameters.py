@@ -1,7 +1,8 @@
 """The `plc_bridge` node's parameters (`forklift_nav.params.schema`).
 
 The PLC emulator reads the same limits and encoder scaling, so that both ends of the link
-agree (docs/plc-protocol.md). The truck's values are the shared ones of `core.parameters`.
+agree (docs/plc-protocol.md). The truck's values are the shared ones of `core.parameters`;
+the limits, the rates and the timeouts are read-only, as there.
 """
 from __future__ import annotations
 
@@ -13,11 +14,11 @@ PLC_BRIDGE = Schema('plc_bridge', (
     Param('baudrate', 115200, 'serial speed, 8N1; must match the PLC', 'bit/s', 1200, 921600,
           read_only=True),
     Param('send_rate', 20.0, 'fixed command-frame rate (at 20 Hz two frames in a row may be '
-          'lost before the 200 ms PLC watchdog trips)', 'Hz', 15.0, 100.0),
+          'lost before the 200 ms PLC watchdog trips)', 'Hz', 15.0, 100.0, read_only=True),
     Param('command_timeout', 0.3, 'drive_command older than this: zero speed, steering held',
-          's', 0.05, 2.0),
+          's', 0.05, 1.0, read_only=True),
     Param('feedback_timeout', 0.2, 'no PLC feedback for this long: link reported down', 's',
-          0.05, 2.0),
+          0.05, 1.0, read_only=True),
     V_MAX,
     DELTA_MAX,
     WHEEL_RADIUS,

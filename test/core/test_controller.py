@@ -119,6 +119,25 @@ def test_cancel_fault_and_resume():
     assert status.mode is Mode.IDLE and status.command.v == 0.0
 
 
+def test_a_reached_goal_stays_reached_through_a_fault_until_the_next_goal():
+    c = controller()
+    c.set_goal(GOAL)
+    for _ in range(100):
+        if c.step(Pose2D(0.001, 0.0, 0.0)).mode is Mode.REACHED:
+            break
+    assert c.mode is Mode.REACHED
+    c.fault()
+    c.fault()                                      # a second fault while stopped
+    c.resume()
+    moved = Pose2D(0.3, 0.1, 0.2)                  # e.g. a noisier pose after the fault
+    statuses = [c.step(moved) for _ in range(20)]
+    assert all(s.mode is Mode.REACHED and s.command.v == 0.0 for s in statuses)
+    c.set_goal(Pose2D(-3.0, 0.0, 0.0))             # the next goal (behind) drives again
+    c.fault()
+    c.resume()
+    assert c.step(Pose2D(0.0, 0.0, 0.0)).mode is Mode.BACKWARD
+
+
 def test_a_new_goal_replaces_the_old_one():
     c = controller()
     c.set_goal(Pose2D(5.0, 0.0, 0.0))

@@ -139,6 +139,25 @@ def test_a_stale_pose_stops_the_truck_until_a_fresh_one_arrives() -> None:
     assert supervisor.report().mode != 'stopped by fault'
 
 
+def test_a_reached_goal_holds_zero_through_faults_until_the_next_goal() -> None:
+    supervisor = with_goal(START)                   # the truck stands on its goal
+    t = 0.0
+    while supervisor.report().mode != 'reached':
+        assert t < 10.0, 'the goal under the truck is never reached'
+        pose(supervisor, START, t)
+        t += T
+    assert supervisor.on_tick(t + TIMEOUT).v == 0.0                # a stale pose: a fault
+    assert supervisor.fault.startswith('stale pose')
+    t += TIMEOUT + T
+    off = START + 1.5                                # and a jump on top of it
+    assert pose(supervisor, off, t).v == 0.0 and supervisor.fault.startswith('pose jump')
+    commands = [pose(supervisor, off, t + T * k) for k in range(1, RECOVERY_POSES + 6)]
+    assert supervisor.fault == '' and supervisor.report().mode == 'reached'
+    assert all(c.v == 0.0 for c in commands)         # 1.5 m off its goal: still zero
+    assert supervisor.on_goal('map', (0.0, 0.0, 0.0), yaw_to_quaternion(0.0))[0]
+    assert pose(supervisor, off, t + T * (RECOVERY_POSES + 6)).v != 0.0   # the next goal
+
+
 @pytest.mark.parametrize('frame, x, y, quaternion', [
     ('odom', START, 0.0, yaw_to_quaternion(0.0)),
     ('map', math.nan, 0.0, yaw_to_quaternion(0.0)),

@@ -202,3 +202,14 @@ def test_a_parameter_change_breaking_section_4_is_refused(rig: Rig) -> None:
               for n, v in zip(['k_v1', 'k_v2'], got.values, strict=True)]
 
     assert values == [0.3, 5.0]
+
+
+def test_limits_and_pose_checks_are_read_only_at_run_time(rig: Rig) -> None:
+    assert rig.spin_until(lambda: rig.params.services_are_ready(), 'the parameter services')
+    names = ('limits.a_max', 'limits.delta_rate_max', 'pose_timeout', 'workspace.x_max')
+    results = rig.result(rig.params.set_parameters([Parameter(n, value=1.9) for n in names]),
+                         'the parameter reply').results
+    assert [r.successful for r in results] == [False] * len(names)
+    assert all('read-only' in r.reason for r in results), [r.reason for r in results]
+    got = rig.result(rig.params.get_parameters(list(names)), 'the parameter values')
+    assert [v.double_value for v in got.values] == [1.0, 1.5, 0.3, 50.0]

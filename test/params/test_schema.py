@@ -52,6 +52,26 @@ def test_every_shared_value_of_the_shipped_file_is_declared_by_some_node():
     assert {k for k in shared if not any(k in s for s in SCHEMAS.values())} == set()
 
 
+SAFETY = {
+    'configuration_controller': ('truck.', 'limits.', 'workspace.', 'pose_timeout',
+                                 'jump_margin'),
+    'plc_bridge': ('truck.', 'limits.', 'send_rate', 'command_timeout', 'feedback_timeout'),
+    'nav200_driver': ('truck.',),
+}
+
+
+@pytest.mark.parametrize('node', list(SAFETY))
+def test_safety_parameters_are_read_only_with_physical_ranges(node: str):
+    safety = [p for p in SCHEMAS[node] if p.name.startswith(SAFETY[node])]
+    assert safety and all(p.read_only for p in safety), [p.name for p in safety]
+    assert all(p.low is not None and p.high is not None for p in safety)
+    # No value of 0 that would switch a limit or a timeout off.
+    assert all(p.low > 0.0 for p in safety if not p.name.startswith('workspace.'))
+    limits = {p.name: p.high for p in SCHEMAS[node] if p.name.startswith('limits.')}
+    assert limits.get('limits.a_max', 0.0) <= 2.0 and limits.get('limits.v_max', 0.0) <= 3.0
+    assert limits.get('limits.delta_rate_max', 0.0) <= 3.0
+
+
 def test_a_partial_params_file_overrides_only_what_it_sets(tmp_path: Path):
     path = tmp_path / 'gains.yaml'
     path.write_text('/**:\n  ros__parameters:\n    k_v1: 0.3\n    limits: {v_max: 1.0}\n')
