@@ -93,7 +93,8 @@ def write_long_drive(path: Path, minutes: float) -> int:
             msg = pose(ns, x, y, theta)
             write('pose', ns + 1_000_000, msg)
             q = msg.pose.orientation
-            v, delta = sup.on_pose('map', x, y, (q.x, q.y, q.z, q.w), (ns + 1_000_000) * 1e-9)
+            v, delta = sup.on_pose('map', x, y, (q.x, q.y, q.z, q.w), (ns + 1_000_000) * 1e-9,
+                                   ns)
             write('drive_command', ns + 2_000_000, t['sensor_msgs/msg/JointState'](
                 header=t['std_msgs/msg/Header'](stamp=stamp(ns), frame_id='base_link'),
                 name=['steering_joint', 'traction_joint'],

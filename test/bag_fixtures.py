@@ -269,7 +269,7 @@ def write_drive_bag(path: Path, storage: str = 'mcap', namespace: str = '',
         events.append(('pose', received, pose))
         q = pose.pose.orientation
         out = sup.on_pose('map', pose.pose.position.x, pose.pose.position.y,
-                          (q.x, q.y, q.z, q.w), received * 1e-9)
+                          (q.x, q.y, q.z, q.w), received * 1e-9, stamp)   # as the node does
         poses.append((received, stamp))
         omega = out.v / radius
         commands[stamp] = (omega, out.delta)

@@ -157,7 +157,7 @@ class _Replayer:
 
     def on_pose(self, data: bytes, now: float) -> None:
         stamp, frame_id, (x, y, _z, *orientation) = decode_pose(data)
-        command = self.sup.on_pose(frame_id, x, y, orientation, now)
+        command = self.sup.on_pose(frame_id, x, y, orientation, now, stamp or None)
         r = self.result
         if command is None:
             r.poses_refused += 1

@@ -216,8 +216,15 @@ class ConfigurationController:
             self.mode = Mode.IDLE if self.goal is None else Mode.STARTING
             self._direction_pending = True
 
-    def step(self, pose: Pose2D) -> ControllerStatus:
-        """One sample: the command to hold until the next pose."""
+    def step(self, pose: Pose2D, dt: float | None = None) -> ControllerStatus:
+        """One sample: the command to hold until the next pose.
+
+        `dt` [s] is the time since the previous sample (None: the period T). The limits act
+        over it, but never over more than T: poses that come faster than T cannot speed up
+        the ramps, and a gap cannot allow a larger step than one period would.
+        """
+        period = self.config.gains.period
+        interval = period if dt is None else min(max(dt, 0.0), period)
         if self.goal is None or self.mode in INACTIVE:
             self.command = DriveCommand(0.0, self.command.delta)
             nav = None if self.goal is None else navigation_variables(pose, self.goal)
@@ -229,11 +236,11 @@ class ConfigurationController:
         if self.mode is Mode.REACHED:
             self.command = DriveCommand(0.0, self.command.delta)
         else:
-            self.command = limit_command(wanted, self.command, self.config.limits,
-                                         self.config.gains.period)
+            self.command = limit_command(wanted, self.command, self.config.limits, interval)
         if self.mode is Mode.APPROACHING:
+            # Dead reckoning over the coming interval, taken as long as the last one.
             self._travelled += (self.command.v * math.cos(self.command.delta)
-                                * self.config.gains.period)
+                                * (period if dt is None else max(dt, 0.0)))
         return ControllerStatus(self.mode, self.command, nav, self.direction)
 
     # --- driving with the laws -----------------------------------------------------------

@@ -72,6 +72,7 @@ class Supervisor:
         self.last_refusal = ''
         self._last_pose: Pose2D | None = None
         self._last_pose_time: float | None = None
+        self._last_stamp_ns: int | None = None
         self._consistent = 0
         self._nav = (math.nan, math.nan, math.nan, math.nan)
         self.goals_accepted = 0
@@ -127,8 +128,13 @@ class Supervisor:
     # --- poses and time ----------------------------------------------------------------
 
     def on_pose(self, frame_id: str, x: float, y: float, orientation: Sequence[float],
-                now: float) -> DriveCommand | None:
-        """A pose message at time `now` [s]; returns the command, or None for a refused pose."""
+                now: float, stamp_ns: int | None = None) -> DriveCommand | None:
+        """A pose message at time `now` [s]; returns the command, or None for a refused pose.
+
+        `stamp_ns` is the pose's own stamp [ns]: the limits act over the time between two
+        stamps, i.e. between two measurements, as the offline replay sees it too (integer
+        nanoseconds, so that both compute the same). Without stamps, arrival times count.
+        """
         if frame_id != self.config.frame_id or not all(
                 math.isfinite(v) for v in (x, y, *orientation)) or not (
                 is_planar_unit_quaternion(*orientation)):
@@ -136,7 +142,8 @@ class Supervisor:
             return None
         pose = Pose2D(x, y, quaternion_to_yaw(*orientation))
         jumped = self._jumped(pose, now)
-        self._last_pose, self._last_pose_time = pose, now
+        dt = self._interval(now, stamp_ns)
+        self._last_pose, self._last_pose_time, self._last_stamp_ns = pose, now, stamp_ns
         if jumped:
             self._consistent = 0
             return self._stop('pose jump: the pose moved further than the truck can')
@@ -147,10 +154,18 @@ class Supervisor:
             self.controller.resume()
         if self.fault:
             return self._stop(self.fault)
-        status = self.controller.step(pose)
+        status = self.controller.step(pose, dt)
         if status.nav is not None:
             self._nav = tuple(status.nav)
         return status.command
+
+    def _interval(self, now: float, stamp_ns: int | None) -> float | None:
+        """Seconds since the previous pose: by stamps where both have one, else by arrival."""
+        if stamp_ns is not None and self._last_stamp_ns is not None:
+            return (stamp_ns - self._last_stamp_ns) * 1e-9
+        if self._last_pose_time is None:
+            return None
+        return now - self._last_pose_time
 
     def _jumped(self, pose: Pose2D, now: float) -> bool:
         if self._last_pose is None or self._last_pose_time is None:

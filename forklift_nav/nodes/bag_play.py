@@ -50,6 +50,7 @@ from forklift_nav.tools.cli import OneLineParser
 CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)  # rclcpp ClockQoS
 DEFAULT_CLOCK_HZ = 40.0      # ros2 bag play --clock without a rate
 WAIT_TIMEOUT = 30.0          # [s] --wait-for-subscribers
+LINGER = 0.2                 # [s] after the last message, for best-effort subscribers
 ACK_TIMEOUT = 2.0            # [s] for reliable subscribers to confirm the last messages
 
 
@@ -153,11 +154,17 @@ class Player:
         self._clock_pub.publish(Clock(clock=Time(nanoseconds=stamp_ns).to_msg()))
 
     def wait_for_acks(self, timeout: float = ACK_TIMEOUT) -> None:
-        """Give reliable subscribers time to confirm the last messages before exiting."""
+        """Give reliable subscribers time to confirm the last messages before exiting.
+
+        Best-effort subscribers (a controller's sensor-data `pose`) confirm nothing, and with
+        Fast DDS's asynchronous publishing the last message can still be queued when the
+        participant goes: a short linger lets it leave.
+        """
         deadline = time.monotonic() + timeout
         for publisher in self.publishers.values():
             left = max(0.0, deadline - time.monotonic())
             publisher.wait_for_all_acked(Duration(nanoseconds=round(left * 1e9)))
+        time.sleep(LINGER)
 
 
 # --- command line ------------------------------------------------------------------------

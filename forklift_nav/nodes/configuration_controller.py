@@ -90,10 +90,11 @@ class ConfigurationControllerNode(Node):
         self._publish_status()
 
     def _on_pose(self, msg: PoseStamped) -> None:
-        p, q = msg.pose.position, msg.pose.orientation
+        p, q, t = msg.pose.position, msg.pose.orientation, msg.header.stamp
         had_fault = self.supervisor.fault
+        stamp_ns = t.sec * 10**9 + t.nanosec
         command = self.supervisor.on_pose(msg.header.frame_id, p.x, p.y,
-                                          (q.x, q.y, q.z, q.w), self._now())
+                                          (q.x, q.y, q.z, q.w), self._now(), stamp_ns or None)
         if command is None:
             self.get_logger().warning(
                 f"pose refused (frame '{msg.header.frame_id}', NaN or bad quaternion)",

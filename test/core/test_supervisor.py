@@ -238,3 +238,40 @@ def test_what_counts_as_a_jump_grows_with_the_time_between_poses() -> None:
 def test_bad_check_parameters_are_refused(name: str, value: float, words: str) -> None:
     with pytest.raises(ValueError, match=words):
         SupervisorConfig.from_params({**PARAMS, name: value})
+
+
+# --- the limits over the real time between poses -------------------------------------------
+
+LIMITS = {name: PARAMS[f'limits.{name}'] for name in ('a_max', 'delta_rate_max')}
+
+
+def steps(commands: list[DriveCommand]) -> tuple[float, float]:
+    """The largest change of v and of delta between two commands."""
+    return (max(abs(b.v - a.v) for a, b in itertools.pairwise(commands)),
+            max(abs(b.delta - a.delta) for a, b in itertools.pairwise(commands)))
+
+
+@pytest.mark.parametrize('rate', [100.0, 25.0, 10.0, 8.0])
+@pytest.mark.parametrize('stamped', [True, False])
+def test_the_limits_hold_in_real_time_whatever_the_pose_rate(rate: float, stamped: bool) -> None:
+    supervisor = with_goal(0.0, 2.0, 1.5)          # 3.6 m away and to the side: v and delta ramp
+    dt = 1.0 / rate
+    commands = []
+    for k in range(round(3.0 * rate)):              # 3 s, the truck held at its start
+        t = k * dt
+        commands.append(supervisor.on_pose('map', START, 0.0, yaw_to_quaternion(0.0), t,
+                                           round(t * 1e9) if stamped else None))
+    dv, ddelta = steps(commands)
+    interval = min(dt, T)                            # never more than one period T
+    assert dv <= LIMITS['a_max'] * interval + 1e-12
+    assert ddelta <= LIMITS['delta_rate_max'] * interval + 1e-12
+    assert dv > 0.9 * LIMITS['a_max'] * interval     # and it does ramp at the limit
+    assert max(abs(c.v) for c in commands) > 0.5
+
+
+def test_the_stamps_count_not_the_arrival_times() -> None:
+    """Poses that arrive in a burst were still measured T apart: full steps, as offline."""
+    supervisor = with_goal(0.0, 2.0, 1.5)
+    commands = [supervisor.on_pose('map', START, 0.0, yaw_to_quaternion(0.0), 1.0 + 1e-4 * k,
+                                   round(k * T * 1e9)) for k in range(20)]
+    assert steps(commands)[0] == pytest.approx(LIMITS['a_max'] * T)
