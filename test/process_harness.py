@@ -57,6 +57,14 @@ def run_tool(*args: str, timeout: float = 60.0, cwd: Path | None = None,
                           cwd=cwd, env=env)
 
 
+def run_main(main: Callable[[list[str]], int], args: list[str]) -> int:
+    """A command line's `main(args)` run in this process; its exit code, SystemExit included."""
+    try:
+        return main(args)
+    except SystemExit as exc:
+        return exc.code
+
+
 def running(pattern: str) -> str:
     """The pids of processes whose command line matches `pattern` (pgrep -f), or ''.
 

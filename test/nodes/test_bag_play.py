@@ -15,7 +15,7 @@ import time
 
 from bag_fixtures import NAMESPACE, read_bag, recorded_run, stamp_ns, write_drive_bag
 from geometry_msgs.msg import PoseStamped
-from process_harness import Processes, ros_args, run_tool
+from process_harness import Processes, ros_args, run_main, run_tool
 import pytest
 from rclpy.qos import qos_profile_sensor_data, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
@@ -204,11 +204,7 @@ def test_bad_bags_fail_in_one_line(tmp_path: Path, kind: str, capsys) -> None:
         args += ['--rate', '0']
     elif kind == 'bad offset':
         args += ['--start-offset', '-2']
-    try:
-        code = main(args)
-    except SystemExit as exc:
-        code = exc.code
-    assert code == 2
+    assert run_main(main, args) == 2
     err = capsys.readouterr().err
     assert err.count('\n') == 1 and 'bag_play: error:' in err, err
 

@@ -15,7 +15,7 @@ import time
 
 from bag_fixtures import NAMESPACE, read_bag, recorded_run, stamp_ns
 from geometry_msgs.msg import PoseStamped
-from process_harness import Processes, ros_args, run_tool
+from process_harness import Processes, ros_args, run_main, run_tool
 import pytest
 from rclpy.duration import Duration
 from rclpy.qos import QoSProfile
@@ -210,10 +210,6 @@ def test_bad_arguments_fail_in_one_line(tmp_path: Path, args: list[str], capsys)
     (tmp_path / 'existing').mkdir()
     args = [a.format(existing=tmp_path / 'existing', missing=tmp_path / 'missing')
             for a in args]
-    try:
-        code = main(args)
-    except SystemExit as exc:
-        code = exc.code
-    assert code == 2
+    assert run_main(main, args) == 2
     err = capsys.readouterr().err
     assert err.count('\n') == 1 and 'error:' in err, err
