@@ -218,6 +218,18 @@ class Observer:
         return {kv.key: kv.value for kv in self.status.values} if self.status else {}
 
 
+def goal_listeners_ready(node: Node, observer: Observer, recording: object) -> bool:
+    """The controller and, when recording, the recorder have matched `goal_pose`.
+
+    The goal is volatile: one sent before the recorder subscribes is missing from the bag,
+    and its offline replay then differs from the run.
+    """
+    wanted = {'configuration_controller', *(['bag_record'] if recording else [])}
+    topic = observer.goal_pub.topic_name
+    names = {info.node_name for info in node.get_subscriptions_info_by_topic(topic)}
+    return wanted <= names and observer.goal_pub.get_subscription_count() >= len(wanted)
+
+
 def drive_to_goal(node: Node, graph: Graph, observer: Observer, args: argparse.Namespace,
                   stop: threading.Event) -> int:
     """Send the goal once poses flow and wait for the outcome.
@@ -225,7 +237,7 @@ def drive_to_goal(node: Node, graph: Graph, observer: Observer, args: argparse.N
     Returns 0 once it is reached, 1 on a fault, refusal or timeout, 130 on Ctrl-C.
     """
     deadline = time.monotonic() + 30.0
-    while observer.pose is None or observer.goal_pub.get_subscription_count() == 0:
+    while observer.pose is None or not goal_listeners_ready(node, observer, args.record):
         if stop.is_set():
             return 130
         if time.monotonic() > deadline or graph.dead():
