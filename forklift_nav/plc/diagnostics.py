@@ -39,7 +39,8 @@ def link_report(s: PlcSnapshot) -> HealthReport:
         'feedback_rate_hz': s.feedback_rate, 'feedback_age_s': s.feedback_age,
         'feedback_seq_gaps': s.seq_gaps, 'crc_errors': s.crc_errors,
         'garbage_bytes': s.garbage_bytes, 'port_errors': s.port_errors,
-        'last_error': s.last_error})
+        'last_error': s.last_error, 'internal_errors': s.internal_errors,
+        'last_internal_error': s.last_internal_error})
 
 
 def command_report(s: PlcSnapshot) -> HealthReport:

@@ -119,6 +119,8 @@ class PlcSnapshot:
     crc_burst_trips: int
     estop_events: int
     steer_mismatch: float         # [rad] steer_count / steer_counts_per_rad - delta
+    internal_errors: int = 0      # worker errors (each closes the port, holds ENABLE off)
+    last_internal_error: str = ''
 
 
 class PlcSession:
@@ -164,6 +166,8 @@ class PlcSession:
         self._feedback_time: float | None = None
         self._seq_gaps = 0
         self._watchdog_trips = 0
+        self._internal_errors = 0
+        self._last_internal_error = ''
         self._crc_burst_trips = 0
         self._estops = 0
         self._steer_mismatch = 0.0
@@ -254,35 +258,63 @@ class PlcSession:
                 accepted=self._accepted, refused=refused, new_refused=new_refused,
                 last_refusal=self._last_refusal, sent=commander.last, feedback=self._feedback,
                 watchdog_trips=self._watchdog_trips, crc_burst_trips=self._crc_burst_trips,
-                estop_events=self._estops, steer_mismatch=self._steer_mismatch)
+                estop_events=self._estops, steer_mismatch=self._steer_mismatch,
+                internal_errors=self._internal_errors,
+                last_internal_error=self._last_internal_error)
 
     # -- the worker: owns the serial port -------------------------------------------------
 
     def _run(self) -> None:
-        link, worker = self._link, self._worker
-        while not worker.stopping:
-            if not link.is_open and not self._open():
-                link.wait_readable(MAX_SLEEP, worker.wake_fd)
-                worker.drain()
-                continue
-            now = self._clock()
-            with self._lock:
-                command = self._commander.next_command(now) \
-                    if now >= self._commander.due() else None
-                due = self._commander.due()
-            if command is not None:
-                self._send(command)
-                now = self._clock()
-            deadline = min(due, now + MAX_SLEEP)
-            if link.wait_readable(max(0.0, deadline - now), worker.wake_fd):
-                data = link.read_available()
-                if data:
-                    self._receive(data)
-            now = self._clock()
-            if now < deadline:                          # woken early: maybe by a new set point
-                worker.drain()
-            self._check_feedback_age(now)
+        while not self._worker.stopping:
+            try:
+                self._cycle()
+            except Exception as exc:  # a bug must not end the link unreported
+                self._internal_error(exc)
+            else:
+                self._faults.clear('internal')      # a later error is logged again
         self._send_final()
+
+    def _internal_error(self, exc: Exception) -> None:
+        """Report it, drop the port and hold ENABLE off until a zero-speed set point.
+
+        The PLC's watchdog stops the truck meanwhile; after an error nobody understands, the
+        truck waits to be told to stand still before it drives again (when in doubt, stop).
+        """
+        text = f'{type(exc).__name__}: {exc}'
+        with self._lock:
+            self._internal_errors += 1
+            self._last_internal_error = text
+            self._commander.hold = Hold.AWAIT_ZERO
+        if self._faults.record('internal', text):
+            self._log('error', f'PLC link worker error ({text}): port closed, ENABLE held off '
+                               'until a zero-speed drive_command')
+        self._link.close()
+        self._worker.wait(BACKOFF_INITIAL)
+
+    def _cycle(self) -> None:
+        """One pass of the worker: (re-)open, send what is due, read, check the feedback."""
+        link, worker = self._link, self._worker
+        if not link.is_open and not self._open():
+            link.wait_readable(MAX_SLEEP, worker.wake_fd)
+            worker.drain()
+            return
+        now = self._clock()
+        with self._lock:
+            command = self._commander.next_command(now) \
+                if now >= self._commander.due() else None
+            due = self._commander.due()
+        if command is not None:
+            self._send(command)
+            now = self._clock()
+        deadline = min(due, now + MAX_SLEEP)
+        if link.wait_readable(max(0.0, deadline - now), worker.wake_fd):
+            data = link.read_available()
+            if data:
+                self._receive(data)
+        now = self._clock()
+        if now < deadline:                              # woken early: maybe by a new set point
+            worker.drain()
+        self._check_feedback_age(now)
 
     def _open(self) -> bool:
         link = self._link

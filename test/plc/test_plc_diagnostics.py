@@ -30,7 +30,8 @@ HEALTHY = PlcSnapshot(
 
 LINK_KEYS = ['port', 'baudrate', 'connected', 'opens', 'reconnects', 'bytes_rx', 'bytes_tx',
              'command_frame_rate_hz', 'feedback_frames', 'feedback_rate_hz', 'feedback_age_s',
-             'feedback_seq_gaps', 'crc_errors', 'garbage_bytes', 'port_errors', 'last_error']
+             'feedback_seq_gaps', 'crc_errors', 'garbage_bytes', 'port_errors', 'last_error',
+             'internal_errors', 'last_internal_error']
 COMMAND_KEYS = ['command_age_s', 'command_timeout_s', 'stale', 'hold', 'drive_command_rate_hz',
                 'accepted', 'last_refusal', 'refused_malformed', 'refused_unknown_joint',
                 'refused_not_finite', 'refused_out_of_range']

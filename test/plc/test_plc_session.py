@@ -67,18 +67,25 @@ class WorkerClock(ManualClock):
 class Rig:
     """An emulated PLC on a pty and a started session on its port; `close()` stops both."""
 
-    def __init__(self, path: Path, clock: Callable[[], float], config: BridgeConfig) -> None:
+    def __init__(self, path: Path, clock: Callable[[], float], config: BridgeConfig,
+                 on_feedback: Callable[[DriveState, Feedback], None] | None = None) -> None:
         self.frames: list[CommandFrame] = []                    # as the PLC received them
         self.feedback: list[tuple[DriveState, Feedback]] = []
+        self._on_feedback = on_feedback
         self.lines: list[tuple[str, str]] = []
         self.plc = PlcEmulator(link_path=str(path),
                                on_command=lambda command, _t: self.frames.append(command))
         self.plc.start()
         self.session = PlcSession(
             self.plc.path, 115200, config,
-            lambda state, fb: self.feedback.append((state, fb)),
+            self._feedback,
             log=lambda level, message: self.lines.append((level, message)), clock=clock)
         self.session.start()
+
+    def _feedback(self, state: DriveState, fb: Feedback) -> None:
+        if self._on_feedback is not None:
+            self._on_feedback(state, fb)
+        self.feedback.append((state, fb))
 
     def close(self) -> None:
         self.session.stop()
@@ -372,3 +379,27 @@ def test_the_limits_refuse_beyond_with_only_rounding_slack(v: float, delta: floa
 def test_the_reports_of_a_healthy_link_are_ok(rig: Rig) -> None:
     rig.drive()
     assert [r.level for r in health_reports(rig.session.snapshot())] == [OK, OK, OK]
+
+
+def test_a_worker_error_is_reported_and_enable_stays_off_until_a_zero_speed_command(
+        tmp_path: Path) -> None:
+    failures = [RuntimeError('a bug in the feedback path')]
+
+    def on_feedback(state: DriveState, fb: Feedback) -> None:
+        if failures:
+            raise failures.pop()
+
+    rig = Rig(tmp_path / 'plc', time.monotonic, CONFIG, on_feedback)   # failing once
+    try:
+        rig.until(lambda: rig.logged('worker error') == 1, 'the error to be logged')
+        assert rig.logged('RuntimeError: a bug in the feedback path') == 1
+        snapshot = rig.until(lambda: (s := rig.session.snapshot()).connected and s, 'the port')
+        assert snapshot.internal_errors == 1 and 'a bug' in snapshot.last_internal_error
+        assert snapshot.hold is Hold.AWAIT_ZERO
+        first = len(rig.frames)
+        rig.until(lambda: len(rig.frames) > first + 5, 'frames again', command=(0.5, 0.1))
+        assert not any(f.enable or f.v for f in rig.frames[first:])   # no drive after it
+        rig.until(lambda: rig.frames[-1].enable, 'ENABLE on', command=(0.0, 0.1))
+        rig.drive(0.5, 0.1)                                          # and on again
+    finally:
+        rig.close()
