@@ -47,8 +47,8 @@ class ConfigurationControllerNode(Node):
         super().__init__(CONTROLLER.node)
         values = declare(self, CONTROLLER)
         self.supervisor = Supervisor.from_params(values)
-        self._guard = ParameterGuard(self, CONTROLLER, values, Supervisor.from_params,
-                                     self._apply)
+        self._joints = DriveJoints.from_params(values)
+        self._guard = ParameterGuard(self, CONTROLLER, values, self._check, self._apply)
         self._last_refusal = ''
 
         self._command_pub = self.create_publisher(JointState, 'drive_command', 10)
@@ -69,9 +69,16 @@ class ConfigurationControllerNode(Node):
     def _params(self) -> dict[str, Any]:
         return self._guard.values
 
+    @staticmethod
+    def _check(values: dict[str, Any]) -> None:
+        """Raise ValueError for values the controller or the joint convention refuses."""
+        Supervisor.from_params(values)
+        DriveJoints.from_params(values)
+
     def _apply(self, values: dict[str, Any], _changes: list[Parameter]) -> None:
         self.supervisor.controller.reconfigure(ControllerConfig.from_params(values))
         self.supervisor.config = SupervisorConfig.from_params(values)
+        self._joints = DriveJoints.from_params(values)
 
     # --- messages ------------------------------------------------------------------------
 
@@ -130,7 +137,7 @@ class ConfigurationControllerNode(Node):
         return response
 
     def _publish_command(self, command: DriveCommand, stamp: Any) -> None:
-        self._command_pub.publish(drive_command_message(DriveJoints.from_params(self._params),
+        self._command_pub.publish(drive_command_message(self._joints,
                                                         command.v, command.delta, stamp))
 
     # --- status --------------------------------------------------------------------------

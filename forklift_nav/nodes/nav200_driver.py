@@ -41,6 +41,7 @@ class Nav200Driver(Node):
         super().__init__(NAV200_DRIVER.node, **kwargs)
         p = declare(self, NAV200_DRIVER)
         self._check(p)
+        self._joints = DriveJoints.from_params(p)
         self._guard = ParameterGuard(self, NAV200_DRIVER, p, self._check, self._apply)
         publisher = self.create_publisher(PoseStamped, 'pose', qos_profile_system_default)
         self._pose_pub = WorkerPublisher(self, publisher, 'the pose')
@@ -73,18 +74,18 @@ class Nav200Driver(Node):
 
     def _apply(self, values: dict[str, Any], _changes: list[Parameter]) -> None:
         self._session.reconfigure(DriverConfig.from_params(values))
+        self._joints = DriveJoints.from_params(values)
 
     # -- speed input ----------------------------------------------------------------------
 
     def _on_feedback(self, msg: JointState) -> None:
-        p = self._params
         try:
-            state = read_drive_feedback(DriveJoints.from_params(p), msg)
+            state = read_drive_feedback(self._joints, msg)
         except JointStateRefused as exc:
             self._session.reject_feedback(f'drive_feedback not used: {exc}')
             return
         self._session.submit_feedback(
-            *drive_to_body_velocity(state.v, state.delta, p['truck.wheelbase']))
+            *drive_to_body_velocity(state.v, state.delta, self._params['truck.wheelbase']))
 
     # -- output ---------------------------------------------------------------------------
 

@@ -30,12 +30,12 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
 
 from forklift_nav.core.drive_joints import DriveJoints, DriveState, JointStateRefused
-from forklift_nav.core.geometry import Pose2D, yaw_to_quaternion
+from forklift_nav.core.geometry import Pose2D
 from forklift_nav.core.health import HealthReport, OK
 from forklift_nav.nav200.emulator import Nav200Emulator
 from forklift_nav.plc.emulator import PlcEmulator
 from forklift_nav.ros import diagnostics
-from forklift_nav.ros.messages import drive_feedback_message, read_drive_command
+from forklift_nav.ros.messages import drive_feedback_message, pose_message, read_drive_command
 from forklift_nav.ros.node_main import run_node
 from forklift_nav.ros.parameters import declare
 from forklift_nav.sim.parameters import PLANT_SIMULATOR
@@ -182,13 +182,7 @@ class PlantSimulator(Node):
         return self.get_clock().now().to_msg()
 
     def _pose_message(self, pose: Pose2D) -> PoseStamped:
-        msg = PoseStamped()
-        msg.header.stamp = self._stamp()
-        msg.header.frame_id = 'map'
-        msg.pose.position.x, msg.pose.position.y = pose.x, pose.y
-        (msg.pose.orientation.x, msg.pose.orientation.y, msg.pose.orientation.z,
-         msg.pose.orientation.w) = yaw_to_quaternion(pose.theta)
-        return msg
+        return pose_message(pose, 'map', self._stamp())
 
     def _publish_true_pose(self) -> None:
         self._true_pub.publish(self._pose_message(self.true_pose()))

@@ -37,10 +37,10 @@ from sensor_msgs.msg import JointState
 import yaml
 
 from forklift_nav.core.drive_joints import DriveJoints, JointStateRefused
-from forklift_nav.core.geometry import quaternion_to_yaw, wrap_angle
+from forklift_nav.core.geometry import wrap_angle
 from forklift_nav.core.parameters import CONTROLLER
 from forklift_nav.params.params_file import default_params_file
-from forklift_nav.ros.messages import read_drive_command, read_drive_feedback
+from forklift_nav.ros.messages import planar_pose, read_drive_command, read_drive_feedback
 from forklift_nav.ros.node_main import stop_on_signals
 from forklift_nav.sim.scenario import ScenarioResult, Trace
 from forklift_nav.tools.send_goal import goal_message
@@ -179,17 +179,12 @@ class Observer:
         self.goal_pub = node.create_publisher(PoseStamped, f'{prefix}goal_pose',
                                               QoSProfile(depth=10))
 
-    @staticmethod
-    def _pose(msg: PoseStamped) -> tuple[float, float, float]:
-        q = msg.pose.orientation
-        return msg.pose.position.x, msg.pose.position.y, quaternion_to_yaw(q.x, q.y, q.z, q.w)
-
     def _on_pose(self, msg: PoseStamped) -> None:
         self.pose = msg
         t = self.trace
         t.t.append(time.monotonic() - self.t0)
-        t.measured.append(self._pose(msg))
-        t.true_pose.append(self.true_pose or self._pose(msg))
+        t.measured.append(planar_pose(msg))
+        t.true_pose.append(self.true_pose or planar_pose(msg))
         t.v_d.append(self.command[0])
         t.delta_d.append(self.command[1])
         t.v.append(self.feedback[0])
@@ -198,7 +193,7 @@ class Observer:
         t.nav.append(None)
 
     def _on_true(self, msg: PoseStamped) -> None:
-        self.true_pose = self._pose(msg)
+        self.true_pose = planar_pose(msg)
 
     def _on_command(self, msg: JointState) -> None:
         with contextlib.suppress(JointStateRefused):      # the bridge reports refusals
@@ -273,7 +268,7 @@ def report(observer: Observer, args: argparse.Namespace) -> int:
     """Print the final errors (and draw the plot); the exit code of the run."""
     gx, gy, gtheta = args.goal
     values = observer.values()
-    x, y, theta = observer.true_pose or observer._pose(observer.pose)
+    x, y, theta = observer.true_pose or planar_pose(observer.pose)
     print(f"bringup: reached after {observer.trace.t[-1]:.1f} s; controller's error "
           f"{float(values['distance_error']):.4f} m, {float(values['heading_error']):.4f} rad")
     if observer.true_pose is not None:

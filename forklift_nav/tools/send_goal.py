@@ -21,7 +21,8 @@ import rclpy
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 
-from forklift_nav.core.geometry import yaw_to_quaternion
+from forklift_nav.core.geometry import Pose2D
+from forklift_nav.ros.messages import pose_message
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -42,14 +43,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def goal_message(x: float, y: float, theta: float, frame: str, node: Node) -> PoseStamped:
     """The PoseStamped that rviz2's "2D Goal Pose" would send."""
-    msg = PoseStamped()
-    msg.header.stamp = node.get_clock().now().to_msg()
-    msg.header.frame_id = frame
-    msg.pose.position.x, msg.pose.position.y = x, y
-    q = yaw_to_quaternion(theta)
-    (msg.pose.orientation.x, msg.pose.orientation.y, msg.pose.orientation.z,
-     msg.pose.orientation.w) = q
-    return msg
+    return pose_message(Pose2D(x, y, theta), frame, node.get_clock().now().to_msg())
 
 
 def send(args: argparse.Namespace, node: Node) -> int:
