@@ -2,7 +2,9 @@
 
 The rclpy shell around `forklift_nav.plc.session.PlcSession`, whose worker thread owns the
 port (commands, feedback, re-opening): the executor only runs the subscription, the parameter
-services and /diagnostics (`forklift_nav.plc.diagnostics`), so it never waits on serial I/O.
+services, /diagnostics (`forklift_nav.plc.diagnostics`) and the commander check, so it never
+waits on serial I/O. `drive_command` is taken only from the `commander` node, the topic's
+sole publisher (`forklift_nav.ros.publisher_check`), checked on every message and at 10 Hz.
 See docs/plc_bridge.md for parameters, topics and diagnostics.
 """
 from __future__ import annotations
@@ -23,7 +25,10 @@ from forklift_nav.ros.diagnostics import DiagnosticsPublisher
 from forklift_nav.ros.messages import drive_feedback_message, read_drive_command
 from forklift_nav.ros.node_main import run_node
 from forklift_nav.ros.parameters import declare, ParameterGuard
+from forklift_nav.ros.publisher_check import CommanderCheck, fully_qualified, graph_publishers
 from forklift_nav.ros.worker_output import session_log, WorkerPublisher
+
+COMMANDER_CHECK_PERIOD = 0.1    # [s] the graph is checked this often, besides every message
 
 
 class PlcBridge(Node):
@@ -42,18 +47,42 @@ class PlcBridge(Node):
             self, self.create_publisher(JointState, 'drive_feedback', qos), 'drive_feedback')
         self._session = PlcSession(port, baudrate, config, self._publish_feedback,
                                    log=session_log(self.get_logger()))
-        self.create_subscription(JointState, 'drive_command', self._on_drive_command, qos)
+        subscription = self.create_subscription(JointState, 'drive_command',
+                                                self._on_drive_command, qos)
+        topic = subscription.topic_name                 # resolved: namespace and remapping
+        self._commander = CommanderCheck(
+            lambda: graph_publishers(self, topic), topic,
+            fully_qualified(self.get_namespace(), values['commander']))
+        self.create_timer(COMMANDER_CHECK_PERIOD, self._check_commander)
         self._diagnostics = DiagnosticsPublisher(
             self, lambda: health_reports(self._session.snapshot()),
-            values['diagnostic_updater.period'])
+            values['diagnostic_updater.period'],
+            watch=lambda: health_reports(self._session.snapshot(consume=False)))
         self._session.start()
         self.get_logger().info(f'PLC link on {port} at {baudrate} bit/s, '
-                               f'{config.send_rate:g} Hz command frames')
+                               f'{config.send_rate:g} Hz command frames; drive_command from '
+                               f'{self._commander.commander} only')
 
     def _apply_parameters(self, values: dict[str, Any], _changes: list[Parameter]) -> None:
         self._session.configure(BridgeConfig.from_params(values))
 
+    def _check_commander(self, message: bool = False) -> bool:
+        """Apply the one-commander rule now; whether a message may be used.
+
+        A fault blocks the session (a controlled stop); only a clean verdict lifts it, after
+        which the session waits for a zero-speed command. A pending verdict (discovery still
+        behind) changes nothing but drops the message.
+        """
+        verdict = self._commander.check(message)
+        if verdict.accept:
+            self._session.block('')
+        elif verdict.blocked:
+            self._session.block(verdict.reason)
+        return verdict.accept
+
     def _on_drive_command(self, msg: JointState) -> None:
+        if not self._check_commander(message=True):
+            return
         try:
             v, delta = read_drive_command(self._session.config.joints, msg)
         except JointStateRefused as refusal:

@@ -1,13 +1,15 @@
 """The PC side of the PLC link: what the PC sends and when (docs/plc-protocol.md, section 6).
 
-Pure Python, no ROS and no I/O: `PcCommander` holds the set point, the send schedule and the
-ENABLE re-arm rules; `CountUnwrapper` turns the wrapping drive count into a running total.
+Pure Python, no ROS and no I/O: `PcCommander` holds the set point, the send schedule, the
+ENABLE re-arm rules, the re-arm ramp (PC-9) and the controlled stop of a blocked command
+source; `CountUnwrapper` turns the wrapping drive count into a running total.
 """
 from __future__ import annotations
 
 import enum
 import math
 
+from forklift_nav.core.parameters import A_MAX, FAULT_DECELERATION
 from forklift_nav.plc.protocol import (
     COMMAND_PERIOD,
     CommandFrame,
@@ -16,6 +18,7 @@ from forklift_nav.plc.protocol import (
     MIN_COMMAND_GAP,
     wrap_int32,
 )
+from forklift_nav.plc.ramp import ramp_toward, slew, stop_start
 
 
 class Hold(enum.Enum):
@@ -37,13 +40,27 @@ class PcCommander:
     last steering angle. After a PLC trip it sends ENABLE off until the PLC reports the latch
     cleared; after an e-stop, manual mode or drive fault it waits, in addition, for a set point
     with zero speed, so that resetting a stop never restarts the truck by itself.
-    All times are monotonic seconds supplied by the caller.
+
+    Speed (PC-9): whenever it goes from sending zero speed or ENABLE off back to following a
+    set point, the v it sends starts at the measured wheel speed (`measure`) and rises at
+    `a_max` until it meets the set point, which from then on passes unchanged. While `blocked`
+    (a foreign drive_command source, `block`) it stops the truck under control: v falls to
+    zero at `fault_deceleration`, and once unblocked it waits for a zero-speed set point.
+    All times are monotonic seconds supplied by the caller; speeds in m/s.
     """
 
-    def __init__(self, period: float = COMMAND_PERIOD, timeout: float = 0.3) -> None:
+    def __init__(self, period: float = COMMAND_PERIOD, timeout: float = 0.3,
+                 a_max: float = float(A_MAX.default),
+                 fault_deceleration: float = float(FAULT_DECELERATION.default)) -> None:
         self.period = period
         self.timeout = timeout
+        self.a_max = a_max
+        self.fault_deceleration = fault_deceleration
         self.hold = Hold.NONE
+        self.blocked = ''                   # why drive_command is not taken ('' = it is)
+        self.ramping = False                # the v sent is the re-arm ramp, not the set point
+        self._rearm = True                  # the next following frame starts a ramp (PC-9)
+        self._measured = 0.0                # [m/s] wheel speed of the last feedback frame
         self._v = 0.0
         self._delta = 0.0
         self._t_set: float | None = None
@@ -58,6 +75,26 @@ class PcCommander:
         """Change the send period and the set-point timeout."""
         self.period, self.timeout = period, timeout
         self._due = min(self._due, self._last_sent + period)
+
+    def set_limits(self, a_max: float, fault_deceleration: float) -> None:
+        """Change the re-arm ramp's rate and the controlled stop's deceleration [m/s^2]."""
+        self.a_max, self.fault_deceleration = a_max, fault_deceleration
+
+    def measure(self, v: float) -> None:
+        """The wheel speed of a feedback frame: where a re-arm ramp starts."""
+        self._measured = v
+
+    def block(self, reason: str) -> tuple[bool, bool]:
+        """Block drive_command for `reason` ('' unblocks); (started, cleared).
+
+        Clearing holds ENABLE off until a zero-speed set point, as after a stop: the truck
+        must never restart by itself when the foreign source goes away.
+        """
+        started, cleared = bool(reason) and not self.blocked, bool(self.blocked) and not reason
+        self.blocked = reason
+        if cleared and self.hold in (Hold.NONE, Hold.LINK_TRIP):
+            self.hold = Hold.AWAIT_ZERO
+        return started, cleared
 
     def submit(self, v: float, delta: float, now: float) -> None:
         """A new, already validated set point."""
@@ -99,7 +136,10 @@ class PcCommander:
         """The frame to send now; advances the sequence number and the schedule."""
         fresh = self._t_set is not None and now - self._t_set <= self.timeout
         enable = self._t_set is not None and self.hold is Hold.NONE
-        v = self._v if fresh and enable else 0.0
+        following = fresh and enable and not self.blocked
+        v = self._speed(now, following) if enable else 0.0
+        if not following:                               # zero speed or ENABLE off: the
+            self._rearm, self.ramping = True, False     # next following frame ramps again
         self._seq = (self._seq + 1) & 0xFF
         self.last = CommandFrame(self._seq, v, self._delta, enable)
         self._last_sent = now
@@ -113,6 +153,26 @@ class PcCommander:
             base = now                                  # a new grid rather than a burst
         self._due = base + self.period
         return self.last
+
+    def _speed(self, now: float, following: bool) -> float:
+        """The v of a frame with ENABLE on: the set point, ramped or stopped (see the class)."""
+        sent = self.last.v if self.last is not None and self.last.enable else 0.0
+        # Real time since the last frame, at most one period: after a stall of the worker
+        # the ramp goes on from where it was instead of jumping.
+        dt = min(max(0.0, now - self._last_sent), self.period)
+        if self.blocked:                                # a controlled stop, not a step
+            return slew(stop_start(sent, self._measured), 0.0, self.fault_deceleration * dt)
+        if not following:
+            return 0.0                                  # stale: zero speed (PC-2)
+        if self._rearm:                                 # PC-9: start where the wheel is
+            self._rearm = False
+            v = ramp_toward(self._measured, self._v, 0.0)
+        elif self.ramping:
+            v = ramp_toward(sent, self._v, self.a_max * dt)
+        else:
+            return self._v                              # met: the controller's own limits
+        self.ramping = v != self._v
+        return v
 
     def final_command(self) -> CommandFrame:
         """The last frame before the port closes: zero speed, ENABLE off."""

@@ -1,4 +1,4 @@
-"""The PLC bridge's `/diagnostics` as pure functions of a `plc.session.PlcSnapshot`. No ROS.
+"""The PLC bridge's `/diagnostics` as pure functions of a `plc.snapshot.PlcSnapshot`. No ROS.
 
 Three tasks, as docs/plc_bridge.md ("Diagnostics") lists them: 'serial link', 'command' and
 'plc', each with the port as hardware id. The node publishes them through
@@ -11,7 +11,7 @@ import math
 from forklift_nav.core.health import ERROR, HealthReport, OK, STALE, WARN
 from forklift_nav.plc.commander import Hold
 from forklift_nav.plc.protocol import code_name, Fault, Reject
-from forklift_nav.plc.session import PlcSnapshot
+from forklift_nav.plc.snapshot import PlcSnapshot
 
 STEER_MISMATCH = 0.01        # [rad] steering count vs angle: the scaling parameter is wrong
 
@@ -44,12 +44,19 @@ def link_report(s: PlcSnapshot) -> HealthReport:
 
 
 def command_report(s: PlcSnapshot) -> HealthReport:
-    """'command': what drive_command gives and what went to the PLC last."""
-    if s.hold is not Hold.NONE:
-        level, message = WARN, f'ENABLE held off ({s.hold.value})'
+    """'command': what drive_command gives and what went to the PLC last.
+
+    A blocked drive_command (a publisher other than the commander) is an ERROR: something in
+    the graph tries to drive the truck. So is a stale one: the commander has gone silent
+    (stopped, paused, cut off) and the truck stops on the bridge's watchdog path.
+    """
+    if s.blocked:
+        level, message = ERROR, f'drive_command blocked: {s.blocked}'
     elif s.stale:
-        level, message = WARN, (f'drive_command stale ({s.command_age:.2f} s > '
-                                f'{s.command_timeout} s): sending zero speed')
+        level, message = ERROR, (f'drive_command stale ({s.command_age:.2f} s > '
+                                 f'{s.command_timeout} s): sending zero speed')
+    elif s.hold is not Hold.NONE:
+        level, message = WARN, f'ENABLE held off ({s.hold.value})'
     elif s.new_refused:
         level, message = WARN, f'{s.new_refused} drive_command refused ({s.last_refusal})'
     elif math.isinf(s.command_age):
@@ -64,6 +71,8 @@ def command_report(s: PlcSnapshot) -> HealthReport:
     if s.sent is not None:
         values.update({'sent_seq': s.sent.seq, 'sent_v_mps': s.sent.v,
                        'sent_delta_rad': s.sent.delta, 'sent_enable': s.sent.enable})
+    if s.blocked:                                   # only while it lasts, as the message
+        values['blocked'] = s.blocked
     return HealthReport('command', level, message, s.port, values)
 
 

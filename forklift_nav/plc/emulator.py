@@ -3,8 +3,10 @@
 It decodes command frames, runs the plant's inner loop (`plant.Actuators`: the PD loops
 (25)-(26), motors, friction) at 100 Hz in real time in a background thread, sends a feedback
 frame every 40 ms, enforces the 200 ms watchdog, the CRC-burst trip and the range checks, and
-can inject faults. `on_step(v_mean, delta_mean, h)` is called after every actuator step, so a
-plant simulator can move the truck body in lock-step.
+can inject faults. The speed set point reaches the PD loop through the drive's ramp generator
+(|dv/dt| <= A_STOP, PLC-15), so trips and ENABLE off are category-1 stops; only the e-stop
+chain (category 0, in hardware) bypasses it. `on_step(v_mean, delta_mean, h)` is called after
+every actuator step, so a plant simulator can move the truck body in lock-step.
 
     python -m forklift_nav.plc.emulator --link /tmp/plc     # then point the bridge at /tmp/plc
 """
@@ -42,6 +44,7 @@ from forklift_nav.plc.protocol import (
     WATCHDOG_TIMEOUT,
     wrap_int32,
 )
+from forklift_nav.plc.ramp import A_STOP, slew
 from forklift_nav.ports.pty_device import PtyDevice
 from forklift_nav.sim.plant import Actuators, PlantParams
 
@@ -59,12 +62,13 @@ class PlcState(enum.Enum):
 
 @dataclass(frozen=True)
 class PlcConfig:
-    """What the PLC programmer configures: limits [m/s, rad] and encoder scaling."""
+    """What the PLC programmer configures: limits [m/s, rad, m/s^2] and encoder scaling."""
 
     v_max: float
     delta_max: float
     drive_counts_per_rev: float
     steer_counts_per_rad: float
+    a_stop: float = A_STOP          # [m/s^2] the ramp generator's |dv_sp/dt| (PLC-15)
 
     @classmethod
     def from_config(cls, path: Path | str | None = None) -> PlcConfig:
@@ -72,7 +76,8 @@ class PlcConfig:
         p = PLC_BRIDGE.resolve(path)
         return cls(float(p['limits.v_max']), float(p['limits.delta_max']),
                    float(p['encoder.drive_counts_per_rev']),
-                   float(p['encoder.steer_counts_per_rad']))
+                   float(p['encoder.steer_counts_per_rad']),
+                   float(p['limits.fault_deceleration']))
 
 
 class PlcEmulator:
@@ -81,7 +86,8 @@ class PlcEmulator:
     Use as a context manager, or `start()` / `stop()` (which also releases the pty).
     `actuators` must be a scalar `Actuators`; the default is the shipped plant.
     State for tests: `state`, `fault`, `reject`, `watchdog_tripped`, `last_command` (last
-    accepted), `last_valid_rx` and `trip_time` (monotonic s), `setpoint`, `counters()`.
+    accepted), `last_valid_rx` and `trip_time` (monotonic s), `setpoint` (the state
+    machine's), `drive_setpoint` (after the ramp, what the PD loop tracks), `counters()`.
     """
 
     def __init__(self, actuators: Actuators | None = None, link_path: str | None = None,
@@ -111,6 +117,8 @@ class PlcEmulator:
         self.last_valid_rx: float | None = None
         self.trip_time: float | None = None
         self._v_sp = 0.0
+        self._v_ramp = 0.0              # [m/s] the ramp generator's output
+        self._ramp_step = self.config.a_stop * self.cycle
         self._delta_sp = 0.0
         self._v_measured = 0.0
         self._crc_times: deque[float] = deque()
@@ -206,9 +214,15 @@ class PlcEmulator:
 
     @property
     def setpoint(self) -> tuple[float, float]:
-        """The (v, delta) set point the PD loops track now."""
+        """The (v, delta) set point of the state machine (5.3), before the speed ramp."""
         with self._lock:
             return self._effective_setpoint()
+
+    @property
+    def drive_setpoint(self) -> tuple[float, float]:
+        """The (v, delta) set point the PD loops track now: the speed after the ramp."""
+        with self._lock:
+            return self._v_ramp, self._delta_sp
 
     def counters(self) -> dict[str, int]:
         """Event counters, including the receive parser's."""
@@ -243,6 +257,12 @@ class PlcEmulator:
             else:
                 self._stopping.wait(timeout)
             now = time.monotonic()
+            if self._pty.is_present and now - next_tick > self.cycle:
+                # Held up (a loaded machine): take the frames that came meanwhile before the
+                # cycles are caught up, or the watchdog would judge those cycles without them.
+                late = self._pty.read(0.0)
+                if late:
+                    self._receive(late, now)
             if now - next_tick > 1.0:                  # far behind (machine stalled): resync
                 self._counts['overruns'] += 1
                 next_tick = now
@@ -330,7 +350,15 @@ class PlcEmulator:
             if (self.state is PlcState.ENABLED and self.last_valid_rx is not None
                     and t - self.last_valid_rx >= WATCHDOG_TIMEOUT):
                 self._trip(Fault.WATCHDOG, t)
-            v_mean, delta_mean = self.actuators.step(*self._effective_setpoint())
+            v_sp, delta_sp = self._effective_setpoint()
+            if self._estop:
+                # Category 0: the chain cuts the drive in hardware, past the ramp generator.
+                self._v_ramp = 0.0
+            else:
+                # The drive's ramp generator (PLC-15): every change of speed, trips and
+                # ENABLE off included, at most A_STOP; a trip is immediate in onset only.
+                self._v_ramp = slew(self._v_ramp, v_sp, self._ramp_step)
+            v_mean, delta_mean = self.actuators.step(self._v_ramp, delta_sp)
             self._v_measured = v_mean
             self._counts['cycles'] += 1
             if self.on_step is not None:

@@ -2,11 +2,18 @@
 
 The PLC emulator reads the same limits and encoder scaling, so that both ends of the link
 agree (docs/plc-protocol.md). The truck's values are the shared ones of `core.parameters`;
-the limits, the rates and the timeouts are read-only, as there.
+the limits, the rates, the timeouts and the commander are read-only, as there.
 """
 from __future__ import annotations
 
-from forklift_nav.core.parameters import DELTA_MAX, JOINTS, V_MAX, WHEEL_RADIUS
+from forklift_nav.core.parameters import (
+    A_MAX,
+    DELTA_MAX,
+    FAULT_DECELERATION,
+    JOINTS,
+    V_MAX,
+    WHEEL_RADIUS,
+)
 from forklift_nav.params.schema import Param, Schema
 
 PLC_BRIDGE = Schema('plc_bridge', (
@@ -19,7 +26,12 @@ PLC_BRIDGE = Schema('plc_bridge', (
           's', 0.05, 1.0, read_only=True),
     Param('feedback_timeout', 0.2, 'no PLC feedback for this long: link reported down', 's',
           0.05, 1.0, read_only=True),
+    Param('commander', 'configuration_controller', 'the only node drive_command is taken '
+          'from (a name in the bridge namespace); any other publisher stops the truck',
+          read_only=True),
     V_MAX,
+    A_MAX,
+    FAULT_DECELERATION,
     DELTA_MAX,
     WHEEL_RADIUS,
     *JOINTS,

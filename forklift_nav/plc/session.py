@@ -3,8 +3,9 @@
 One worker thread (`ports.worker.Worker`) owns the `SerialLink`: it sends the command frames
 that `plc.commander.PcCommander` schedules, parses the feedback (`plc.protocol.FrameParser`),
 re-opens a lost port with back-off and sends the last frame (zero speed, ENABLE off) when
-stopped. Other threads only `submit` set points, `refuse` commands and take a `snapshot()`;
-what they share sits behind one lock. Results leave through callbacks: feedback as a
+stopped. Other threads only `submit` set points, `refuse` commands, `block` drive_command
+(a foreign publisher) and take a `snapshot()` (`plc.snapshot.PlcSnapshot`); what they share
+sits behind one lock. Results leave through callbacks: feedback as a
 `core.drive_joints.DriveState`, and log lines, each event logged once. The node
 `forklift_nav.nodes.plc_bridge` wires it to ROS; docs/plc_bridge.md is the reference.
 """
@@ -24,6 +25,7 @@ from forklift_nav.core.drive_joints import (
     REFUSAL_KINDS,
 )
 from forklift_nav.core.health import FaultLog, LogLevel, LogLine, RateMeter
+from forklift_nav.core.parameters import A_MAX, FAULT_DECELERATION
 from forklift_nav.plc.commander import CountUnwrapper, Hold, PcCommander
 from forklift_nav.plc.protocol import (
     code_name,
@@ -36,6 +38,7 @@ from forklift_nav.plc.protocol import (
     Reject,
     TYPE_FEEDBACK,
 )
+from forklift_nav.plc.snapshot import PlcSnapshot
 from forklift_nav.ports.serial_link import SerialLink
 from forklift_nav.ports.worker import Worker
 
@@ -59,13 +62,16 @@ class BridgeConfig:
     joints: DriveJoints           # drive_command / drive_feedback names, r_r
     drive_counts_per_rev: float   # docs/plc-protocol.md, section 7
     steer_counts_per_rad: float
+    a_max: float = float(A_MAX.default)           # [m/s^2] the re-arm ramp (PC-9)
+    fault_deceleration: float = float(FAULT_DECELERATION.default)   # [m/s^2] blocked: stop
 
     @classmethod
     def from_params(cls, p: Mapping[str, Any]) -> BridgeConfig:
         """From the node's parameter values (names of docs/plc_bridge.md, "Parameters")."""
         return cls(p['send_rate'], p['command_timeout'], p['feedback_timeout'],
                    p['limits.v_max'], p['limits.delta_max'], DriveJoints.from_params(p),
-                   p['encoder.drive_counts_per_rev'], p['encoder.steer_counts_per_rad'])
+                   p['encoder.drive_counts_per_rev'], p['encoder.steer_counts_per_rad'],
+                   p['limits.a_max'], p['limits.fault_deceleration'])
 
 
 def check_limits(v: float, delta: float, config: BridgeConfig) -> None:
@@ -76,51 +82,6 @@ def check_limits(v: float, delta: float, config: BridgeConfig) -> None:
     if abs(v) > config.v_max + LIMIT_SLACK or abs(delta) > config.delta_max + LIMIT_SLACK:
         raise JointStateRefused('out_of_range', f'v_d {v:.4f} m/s (limit {config.v_max}), '
                                 f'delta_d {delta:.4f} rad (limit {config.delta_max})')
-
-
-@dataclass(frozen=True)
-class PlcSnapshot:
-    """The session's state at one moment, for `plc.diagnostics` (docs/plc_bridge.md).
-
-    Ages are seconds on the session's clock (inf: never); `new_*` count since the previous
-    snapshot.
-    """
-
-    port: str
-    baudrate: int
-    connected: bool
-    opens: int
-    bytes_rx: int
-    bytes_tx: int
-    port_errors: int
-    last_error: str
-    command_frame_rate: float
-    feedback_frames: int
-    feedback_rate: float
-    feedback_age: float
-    feedback_down: bool           # no feedback for feedback_timeout while the port is open
-    seq_gaps: int                 # feedback frames lost, from the PLC's SEQ
-    crc_errors: int
-    garbage_bytes: int
-    new_crc_errors: int
-    new_garbage_bytes: int
-    command_age: float
-    command_timeout: float
-    stale: bool
-    hold: Hold
-    command_rate: float
-    accepted: int
-    refused: Mapping[str, int]    # by kind of REFUSAL_KINDS
-    new_refused: int
-    last_refusal: str
-    sent: CommandFrame | None     # the last command frame
-    feedback: Feedback | None     # the last feedback frame
-    watchdog_trips: int
-    crc_burst_trips: int
-    estop_events: int
-    steer_mismatch: float         # [rad] steer_count / steer_counts_per_rad - delta
-    internal_errors: int = 0      # worker errors (each closes the port, holds ENABLE off)
-    last_internal_error: str = ''
 
 
 class PlcSession:
@@ -150,12 +111,13 @@ class PlcSession:
         # Worker only.
         self._opened_time: float | None = None
         self._port_down_logged = False
-        self._last_hold = Hold.NONE
+        self._last_hold = Hold.NONE        # under the lock (`block` sets it too)
         self._final_frame_sent = False
         # Shared, under the lock: written by the worker or `submit`/`refuse`, read by
         # `snapshot`.
         self._lock = threading.Lock()
-        self._commander = PcCommander(1.0 / config.send_rate, config.command_timeout)
+        self._commander = PcCommander(1.0 / config.send_rate, config.command_timeout,
+                                      config.a_max, config.fault_deceleration)
         self._accepted = 0
         self._refused = dict.fromkeys(REFUSAL_KINDS, 0)
         self._last_refusal = ''
@@ -185,6 +147,7 @@ class PlcSession:
         self._config = config
         with self._lock:
             self._commander.set_timing(1.0 / config.send_rate, config.command_timeout)
+            self._commander.set_limits(config.a_max, config.fault_deceleration)
         self._worker.wake()
 
     def start(self) -> None:
@@ -216,6 +179,24 @@ class PlcSession:
             self._command_rate.tick()
         self._worker.wake()
 
+    def block(self, reason: str) -> None:
+        """Stop taking drive_command for `reason` (a foreign publisher); '' lifts the block.
+
+        Meanwhile the sent speed falls to zero at `fault_deceleration` (a controlled stop);
+        after it ENABLE stays off until a zero-speed set point. Logged when it starts and
+        when it clears, not in between.
+        """
+        with self._lock:
+            started, cleared = self._commander.block(reason)
+            if cleared:                 # its own line below, not a "PLC stop cleared" one
+                self._last_hold = self._commander.hold
+        if started:
+            self._log('error', f'drive_command blocked: {reason}; stopping at '
+                      f'{self._config.fault_deceleration:g} m/s^2')
+        elif cleared:
+            self._log('warn', 'drive_command block cleared: ENABLE stays off until a '
+                      'zero-speed drive_command')
+
     def refuse(self, refusal: JointStateRefused) -> None:
         """Count a drive_command that is not used; the first of each kind is logged."""
         with self._lock:
@@ -225,11 +206,12 @@ class PlcSession:
             self._log('warn', f'drive_command refused ({refusal.kind}): {refusal}. Further '
                       'refusals of this kind are counted in /diagnostics, not logged.')
 
-    def snapshot(self) -> PlcSnapshot:
+    def snapshot(self, consume: bool = True) -> PlcSnapshot:
         """The state for /diagnostics, taken under the lock; call it once per report.
 
         It counts the CRC errors, garbage bytes and refusals since the previous call, and
         ends a CRC or garbage episode with none since then, so that the next one is logged.
+        `consume=False` only looks (the watch for a change of level between reports).
         """
         now = self._clock()
         link, parser, commander = self._link, self._parser, self._commander
@@ -238,10 +220,11 @@ class PlcSession:
             totals = (parser.crc_errors, parser.garbage_bytes, sum(refused.values()))
             new_crc, new_garbage, new_refused = (a - b for a, b in zip(totals, self._reported,
                                                                       strict=True))
-            self._reported = totals
-            for kind, new in (('crc', new_crc), ('garbage', new_garbage)):
-                if not new:
-                    self._faults.clear(kind)
+            if consume:
+                self._reported = totals
+                for kind, new in (('crc', new_crc), ('garbage', new_garbage)):
+                    if not new:
+                        self._faults.clear(kind)
             fb_time = self._feedback_time
             return PlcSnapshot(
                 port=link.port, baudrate=link.baudrate, connected=link.is_open,
@@ -260,7 +243,8 @@ class PlcSession:
                 watchdog_trips=self._watchdog_trips, crc_burst_trips=self._crc_burst_trips,
                 estop_events=self._estops, steer_mismatch=self._steer_mismatch,
                 internal_errors=self._internal_errors,
-                last_internal_error=self._last_internal_error)
+                last_internal_error=self._last_internal_error, blocked=commander.blocked,
+                ramping=commander.ramping)
 
     # -- the worker: owns the serial port -------------------------------------------------
 
@@ -374,6 +358,7 @@ class PlcSession:
                 previous.status, previous.fault, previous.reject)
             if changed:
                 self._commander.observe(fb)             # a function of these three bytes
+            self._commander.measure(fb.v)               # where a re-arm ramp starts (PC-9)
             hold = self._commander.hold
             self._feedback, self._feedback_time = fb, now
             self._feedback_rate.tick()

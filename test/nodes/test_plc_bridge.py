@@ -2,8 +2,10 @@
 
 Each `Rig` is one PLC emulator (in this process), one bridge started through its console
 script under its own namespace, and one rclpy node that publishes `drive_command` and listens
-to `drive_feedback` and `/diagnostics`. Waits are conditions with deadlines; the emulator's
-clock (time.monotonic, shared with this process) gives the measured times.
+to `drive_feedback` and `/diagnostics`. That node is named `configuration_controller` in the
+bridge's namespace: the bridge takes drive_command from its `commander` only. Waits are
+conditions with deadlines; the emulator's clock (time.monotonic, shared with this process)
+gives the measured times.
 """
 from __future__ import annotations
 
@@ -25,9 +27,15 @@ from forklift_nav.params.params_file import node_params
 from forklift_nav.plc.emulator import PlcEmulator, PlcState
 from forklift_nav.plc.parameters import PLC_BRIDGE
 from forklift_nav.plc.protocol import COMMAND_PERIOD, CommandFrame, WATCHDOG_TIMEOUT
+from forklift_nav.ros.publisher_check import (
+    commander_verdict,
+    CommanderCheck,
+    UNKNOWN_NAME,
+)
 
 DEFAULTS = PLC_BRIDGE.defaults()
 R = DEFAULTS['truck.wheel_radius']
+COMMANDER = DEFAULTS['commander']       # the fake controller's name
 
 
 def joint_command(v: float, delta: float, names: tuple[str, str] = (
@@ -44,7 +52,7 @@ class Rig(RosTestNode):
     """
 
     def __init__(self, processes: Processes, tag: str, port_present: bool = True) -> None:
-        super().__init__(f'plc_bridge_test_{tag}', diagnostics=True)
+        super().__init__(COMMANDER, namespace(f'plc_{tag}'), diagnostics=True)
         self.frames: list[tuple[float, CommandFrame]] = []
         self._frames_lock = threading.Lock()
         self.plc = PlcEmulator(link_path=str(processes.directory / f'plc_{tag}'),
@@ -137,6 +145,53 @@ def test_declared_defaults_equal_the_params_file() -> None:
     assert {k: shipped[k] for k in DEFAULTS} == DEFAULTS
 
 
+# -- the one-commander rule, without DDS ----------------------------------------------------
+
+TOPIC, BOSS = '/truck1/drive_command', '/truck1/configuration_controller'
+CONTROLLER = ('configuration_controller', '/truck1', (1, 15, 0xA5))
+LAPTOP = ('demo_controller', '/', (1, 16, 0xFF))
+
+
+@pytest.mark.parametrize(('publishers', 'message', 'accept', 'pending', 'named'), [
+    ([CONTROLLER], True, True, False, ''),
+    ([], False, True, False, ''),                       # nobody commands: nothing to stop
+    ([], True, False, True, ''),                        # data before discovery
+    ([(UNKNOWN_NAME, '_NODE_NAMESPACE_UNKNOWN_', (7,))], True, False, True, 'gid 07'),
+    ([LAPTOP], True, False, False, '/demo_controller (gid 01.10.ff)'),
+    ([('configuration_controller', '/', (2,))], False, False, False, '/configuration_'
+     'controller (gid 02)'),                            # the right name, another namespace
+    ([CONTROLLER, LAPTOP], True, False, False, '2 publishers on /truck1/drive_command, where '
+     'only /truck1/configuration_controller may command; foreign: /demo_controller (gid '
+     '01.10.ff)'),
+    ([CONTROLLER, (*CONTROLLER[:2], (9,))], False, False, False, 'all of them with its name: '
+     '/truck1/configuration_controller (gid 01.0f.a5), /truck1/configuration_controller '
+     '(gid 09)'),                                       # a second controller, same name
+    ([CONTROLLER, (UNKNOWN_NAME, '_NODE_NAMESPACE_UNKNOWN_', (7,))], True, False, False,
+     'a node not yet discovered (gid 07)'),             # any second one is a fault
+])
+def test_the_commander_verdict(publishers: list, message: bool, accept: bool, pending: bool,
+                               named: str) -> None:
+    verdict = commander_verdict(publishers, BOSS, TOPIC, message)
+    assert (verdict.accept, verdict.pending) == (accept, pending)
+    assert verdict.blocked is (not accept and not pending)
+    assert named in verdict.reason and bool(verdict.reason) is not accept
+
+
+def test_a_pending_verdict_becomes_a_fault_after_the_grace_unless_messages_stop() -> None:
+    now = [0.0]
+    graph: list = []
+    check = CommanderCheck(lambda: graph, TOPIC, BOSS, grace=0.5, clock=lambda: now[0])
+    assert check.check(message=True).pending                    # a message, nobody listed
+    now[0] = 0.3
+    assert check.check(message=False).pending                   # still arriving (timer)
+    now[0] = 0.6
+    assert check.check(message=True).blocked                    # a stream from nobody
+    now[0] = 1.2
+    assert check.check(message=False).accept                    # no more: the commander left
+    graph.append(CONTROLLER)
+    assert check.check(message=True).accept
+
+
 # -- through DDS ---------------------------------------------------------------------------
 
 @pytest.mark.dds
@@ -199,7 +254,7 @@ def test_stale_drive_command_brings_the_wheel_to_zero(rig: Rig) -> None:
     assert (zero.delta, zero.enable) == (0.2, True)                 # steering kept
     rig.spin_until(lambda: abs(rig.plc.actuators.v) < 1e-3, 'the wheel at standstill')
     rig.spin_until(lambda: rig.value('command', 'stale') == 'true', 'stale in diagnostics')
-    assert rig.level('command') == WARN
+    assert rig.level('command') == ERROR                          # the commander is silent
     assert rig.plc.counters()['watchdog_trips'] == trips            # the link stayed up
     print(f'stale: zero-speed frame {waited * 1e3:.0f} ms after the last drive_command')
 
@@ -347,10 +402,74 @@ def test_shutdown_sends_a_safe_last_frame(make_rig: Callable[..., Rig],
                                           sig: signal.Signals) -> None:
     rig = make_rig(sig.name)
     rig.drive(0.5, 0.3)
+    # Trips before the signal are not the shutdown's (on a loaded 2-core machine a process
+    # can stall for 0.2-0.4 s; the ramps keep the rig enabled for longer than they used to).
+    trips = rig.plc.counters()['watchdog_trips']
     assert rig.bridge.stop(sig, timeout=10.0) == 0
 
     _, last = rig.frames[-1]
     assert (last.v, last.enable) == (0.0, False)
     assert rig.plc.state is PlcState.DISABLED                       # stopped, not tripped
     rig.spin_until(lambda: abs(rig.plc.actuators.v) < 1e-3, 'the wheel at standstill')
-    assert rig.plc.counters()['watchdog_trips'] == 0
+    assert rig.plc.counters()['watchdog_trips'] == trips
+
+
+@pytest.mark.dds
+def test_a_second_drive_command_publisher_blocks_the_bridge(rig: Rig) -> None:
+    rig.drive(0.0, 0.0)                                 # the controller holds the truck still
+    t0 = time.monotonic()
+    travel0 = rig.plc.actuators.wheel_angle * R
+    intruder = RosTestNode('intruder')                  # /intruder, a stray `ros2 topic pub`
+    pub = intruder.node.create_publisher(JointState, f'{rig.namespace}/drive_command', 10)
+    last = [0.0]
+
+    def publish() -> None:                              # 20 Hz, v = 1 m/s
+        if time.monotonic() - last[0] >= 0.05:
+            last[0] = time.monotonic()
+            pub.publish(joint_command(1.0, 0.0))
+    rig.on_spin.append(publish)
+    try:
+        # Blocked at once; the node's name follows its discovery (first "not yet discovered").
+        status = rig.spin_until(
+            lambda: (s := rig.status('command')) is not None and s.level == ERROR
+            and '/intruder (gid ' in s.message and s, 'the block in /diagnostics')
+        assert status.message == f'drive_command blocked: {status.values["blocked"]}'
+        rig.spin_for(0.3)                               # it keeps publishing
+        assert {c.v for _, c in rig.frames_since(t0)} == {0.0}
+        assert abs(rig.plc.actuators.wheel_angle * R - travel0) <= 0.05   # the idle truck
+        # The controller now asks for 0.5 m/s, and the intruder goes away.
+        rig.command = joint_command(0.5, 0.0)
+    finally:
+        rig.on_spin.remove(publish)
+        intruder.close()
+    rig.spin_until(lambda: rig.level('command') == WARN
+                   and rig.value('command', 'hold') == 'await zero speed',
+                   'the block cleared, waiting for zero speed')
+    t1 = time.monotonic()
+    rig.spin_for(0.3)
+    assert not any(c.enable for _, c in rig.frames_since(t1))    # no restart by itself
+    assert rig.plc.state is PlcState.DISABLED
+    rig.drive(0.0, 0.0)                                 # a zero command re-arms
+    rig.drive(0.5, 0.0)
+    assert rig.log_lines('drive_command blocked: ') == 1
+    assert rig.log_lines('drive_command block cleared') == 1
+
+
+@pytest.mark.dds
+def test_a_stopped_bridge_resumes_without_a_speed_step(rig: Rig) -> None:
+    # The finding: after a SIGSTOP the bridge re-armed with the full-speed set point.
+    speeds: list[float] = []
+    rig.drive(0.8, 0.0)
+    rig.plc.on_step = lambda v, _delta, _h: speeds.append(v)
+    try:
+        rig.bridge.proc.send_signal(signal.SIGSTOP)
+        rig.spin_for(1.0)                               # commands keep coming: 0.8 m/s
+        assert rig.plc.watchdog_tripped and abs(rig.plc.actuators.v) < 1e-3
+        rig.bridge.proc.send_signal(signal.SIGCONT)
+        rig.drive(0.8, 0.0)                             # re-armed, ramped up again
+    finally:
+        rig.bridge.proc.send_signal(signal.SIGCONT)
+        rig.plc.on_step = None
+    worst = max(abs(b - a) for a, b in itertools.pairwise(speeds)) / rig.plc.cycle
+    assert worst <= 1.6                                 # the truck's figure, a_max = 1
+    print(f'SIGSTOP 1 s: largest wheel acceleration {worst:.2f} m/s^2')

@@ -95,11 +95,13 @@ def test_reconnects_count_the_opens_after_the_first() -> None:
 
 
 @pytest.mark.parametrize(('changes', 'level', 'message'), [
-    ({'hold': Hold.AWAIT_ZERO, 'stale': True, 'new_refused': 1},
+    ({'hold': Hold.AWAIT_ZERO, 'new_refused': 1},
      WARN, 'ENABLE held off (await zero speed)'),
+    ({'hold': Hold.AWAIT_ZERO, 'stale': True, 'command_age': 0.4},
+     ERROR, 'drive_command stale (0.40 s > 0.3 s): sending zero speed'),
     ({'hold': Hold.LINK_TRIP}, WARN, 'ENABLE held off (link trip)'),
     ({'stale': True, 'command_age': 0.4, 'new_refused': 1},
-     WARN, 'drive_command stale (0.40 s > 0.3 s): sending zero speed'),
+     ERROR, 'drive_command stale (0.40 s > 0.3 s): sending zero speed'),
     ({'new_refused': 2, 'last_refusal': 'not_finite: steering position nan'},
      WARN, '2 drive_command refused (not_finite: steering position nan)'),
     ({'refused': {'malformed': 4, 'unknown_joint': 0, 'not_finite': 0, 'out_of_range': 0}},

@@ -145,6 +145,80 @@ def test_follows_commands_and_reports_feedback(plc: PlcEmulator, pc: Pc) -> None
     assert all((b - a) & 0xFF == 1 for a, b in itertools.pairwise(seqs))
 
 
+class Wheel:
+    """The wheel speed of every PLC cycle (the emulator's `on_step`), with its PLC time."""
+
+    def __init__(self, plc: PlcEmulator) -> None:
+        self.cycle = plc.cycle
+        self.speeds: list[float] = []                               # mean over each cycle
+        self.ramp: list[float] = []                                 # the ramp's output
+        self._plc = plc
+        plc.on_step = self._step
+
+    def _step(self, v_mean: float, _delta: float, _h: float) -> None:
+        self.speeds.append(v_mean)                                  # in the PLC thread,
+        self.ramp.append(self._plc.drive_setpoint[0])               # under its (R)lock
+
+    def mark(self) -> int:
+        with self._plc._lock:
+            return len(self.speeds)
+
+    def max_rate(self, values: list[float], start: int) -> float:
+        """The largest |dv/dt| [m/s^2] between consecutive cycles from `start` on."""
+        part = values[start:]
+        return max(abs(b - a) / self.cycle for a, b in itertools.pairwise(part))
+
+    def stopped_after(self, start: int, v: float = 0.01) -> float:
+        """PLC seconds from cycle `start` until the wheel is below `v`."""
+        index = next(i for i, s in enumerate(self.speeds[start:]) if abs(s) < v)
+        return index * self.cycle
+
+
+TRUE_A_LIMIT = 1.6       # [m/s^2] the truck's acceptance figure for any fault
+
+
+@pytest.mark.parametrize('cause', ['watchdog', 'enable off'])
+def test_speed_steps_and_stops_are_ramped_at_a_stop(plc: PlcEmulator, pc: Pc,
+                                                   cause: str) -> None:
+    wheel = Wheel(plc)
+    drive(pc, 0.0, 0.0)
+    up = wheel.mark()
+    drive(pc, 0.9, 0.0)                                             # a step 0 -> 0.9 m/s
+    assert wheel.max_rate(wheel.ramp, up) <= plc.config.a_stop + 1e-9
+    assert max(wheel.speeds[up:]) <= 0.9 + 0.01                     # no overshoot to speak of
+    start = wheel.mark()
+    if cause == 'watchdog':
+        pc.command = None                                           # the PC goes silent
+        pc.wait_for(lambda fb: fb.watchdog)
+    else:
+        pc.command = (0.0, 0.0, False)
+        pc.wait_for(lambda fb: not fb.enabled)
+    assert plc.setpoint[0] == 0.0                                   # immediate in onset
+    pc.wait_for(lambda fb: fb.v == 0.0)
+    a_stop = plc.config.a_stop
+    assert a_stop == 1.5
+    assert wheel.max_rate(wheel.ramp, start) <= a_stop + 1e-9      # PLC-15, exactly
+    assert wheel.max_rate(wheel.speeds, up) <= TRUE_A_LIMIT         # the wheel itself
+    # A ramp, not a step: 0.9 m/s takes 0.6 s at 1.5 m/s^2 (the PD loop lags a little).
+    trip = start + next(i for i, r in enumerate(wheel.ramp[start:]) if r < 0.9)
+    assert 0.55 <= wheel.stopped_after(trip) <= 0.8
+    print(f'{cause}: 0.9 m/s to standstill in {wheel.stopped_after(trip):.2f} s, '
+          f'max {wheel.max_rate(wheel.speeds, start):.2f} m/s^2')
+
+
+def test_emergency_stop_stays_immediate(plc: PlcEmulator, pc: Pc) -> None:
+    wheel = Wheel(plc)
+    drive(pc, 0.9, 0.0)
+    start = wheel.mark()
+    plc.set_estop(True)
+    pc.wait_for(lambda fb: fb.estop and fb.v == 0.0)
+    # Category 0: past the ramp, the PD loop brakes at full voltage, far faster than 1.5 m/s^2.
+    cut = start + wheel.ramp[start:].index(0.0)
+    assert wheel.ramp[cut - 1] > 0.85                               # from speed to 0 at once
+    assert wheel.stopped_after(cut) < 0.2                           # 0.6 s on the ramp
+    assert wheel.max_rate(wheel.speeds, start) > 5.0
+
+
 def test_watchdog_trips_at_200_ms_and_brakes(plc: PlcEmulator, pc: Pc) -> None:
     drive(pc, 0.8, 0.0)
     pc.command = None                                               # the PC goes silent
@@ -171,9 +245,11 @@ def test_watchdog_trip_is_latched_until_enable_is_cleared(plc: PlcEmulator, pc: 
     pc.command = (0.5, 0.2, True)                                   # the PC is back
     resumed = pc.send(0.5, 0.2, True)
     fb = pc.wait_for(lambda fb: fb.cmd_seq == resumed.seq)          # accepted ...
+    pc.wait_for(lambda fb: fb.v == 0.0)                             # the stop ramp ends
     pc.run_for(0.3)
     fb = pc.latest
     assert fb.watchdog and not fb.enabled and fb.v == 0.0           # ... but not applied
+    assert plc.setpoint[0] == plc.drive_setpoint[0] == 0.0
     assert plc.state is PlcState.TRIPPED
     pc.command = (0.0, 0.2, False)
     fb = pc.wait_for(lambda fb: not fb.faulted)

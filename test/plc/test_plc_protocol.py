@@ -1,5 +1,6 @@
 """The PC-PLC codec, stream parser and PC-side rules, without DDS or serial ports."""
 import dataclasses
+import itertools
 import math
 from pathlib import Path
 import random
@@ -275,7 +276,8 @@ def test_pc_sends_enable_off_until_a_set_point_arrives() -> None:
     pc.submit(0.8, 0.3, 0.02)
     assert pc.due() == pytest.approx(0.02)                     # sent at once
     cmd = pc.next_command(0.02)
-    assert (cmd.seq, cmd.v, cmd.delta, cmd.enable) == (1, 0.8, 0.3, True)
+    # Enabled, with the ramp of PC-9 starting at the wheel's speed (it stands).
+    assert (cmd.seq, cmd.v, cmd.delta, cmd.enable) == (1, 0.0, 0.3, True)
 
 
 def test_pc_schedule_fixed_rate_and_immediate_frames() -> None:
@@ -299,6 +301,7 @@ def test_pc_schedule_fixed_rate_and_immediate_frames() -> None:
 
 def test_pc_sends_zero_speed_keeping_the_angle_when_stale() -> None:
     pc = PcCommander(period=0.05, timeout=0.3)
+    pc.measure(1.0)                                            # rolling at the set point
     pc.submit(1.0, -0.4, 0.0)
     assert pc.next_command(0.3).v == 1.0
     assert not pc.stale(0.3) and pc.stale(0.31)
@@ -333,6 +336,125 @@ def test_pc_needs_a_zero_speed_set_point_after_a_stop(stop: Feedback) -> None:
     assert pc.next_command(0.03).enable is False
     pc.submit(0.0, 0.1, 0.04)
     assert pc.next_command(0.04).enable is True
+
+
+def _ramp(pc: PcCommander, v: float, delta: float, t0: float, dt: float,
+          frames: int) -> list[float]:
+    """The v of `frames` frames `dt` apart while `v` is submitted before each one."""
+    sent = []
+    for k in range(frames):
+        pc.submit(v, delta, t0 + k * dt)
+        sent.append(pc.next_command(t0 + k * dt).v)
+    return sent
+
+
+def test_pc_ramps_from_the_measured_speed_after_a_link_trip_not_a_step() -> None:
+    # The finding: after a restart the controller's full-speed set point went out at once.
+    pc = PcCommander(period=0.05, timeout=0.3, a_max=1.0)
+    pc.observe(_feedback(StatusBits.FAULT | StatusBits.WATCHDOG, Fault.WATCHDOG))
+    pc.measure(0.0)                                            # the PLC has stopped the truck
+    pc.submit(1.47, 0.0, 0.0)
+    assert pc.next_command(0.0).enable is False
+    pc.observe(_feedback(StatusBits(0)))                       # latch cleared: re-arm
+    sent = _ramp(pc, 1.47, 0.0, 0.1, 0.05, 40)
+    assert sent[0] == 0.0                                      # from the wheel's speed
+    assert all(b - a <= 1.0 * 0.05 + 1e-12 for a, b in itertools.pairwise(sent))
+    assert sent[:3] == pytest.approx([0.0, 0.05, 0.10])
+    assert sent[-1] == 1.47 and not pc.ramping                 # met, then passed unchanged
+
+
+@pytest.mark.parametrize('start', ['start', 'stale', 'link trip'])
+def test_pc_ramps_after_every_kind_of_zero_speed(start: str) -> None:
+    pc = PcCommander(period=0.05, timeout=0.3, a_max=1.0)
+    pc.measure(0.0)
+    pc.next_command(0.0)                                       # ENABLE off: no set point yet
+    if start == 'stale':
+        _ramp(pc, 0.0, 0.0, 0.05, 0.05, 1)                     # met at standstill ...
+        pc.next_command(0.5)                                   # ... then none for 0.45 s
+    elif start == 'link trip':
+        _ramp(pc, 0.0, 0.0, 0.05, 0.05, 1)
+        pc.observe(_feedback(StatusBits.FAULT | StatusBits.WATCHDOG, Fault.WATCHDOG))
+        pc.next_command(0.5)
+        pc.observe(_feedback(StatusBits(0)))
+    pc.measure(0.2)                                            # the wheel still turns
+    sent = _ramp(pc, 1.0, 0.0, 0.6, 0.05, 3)
+    assert sent == pytest.approx([0.2, 0.25, 0.3])
+
+
+def test_pc_passes_normal_driving_through_unchanged() -> None:
+    # The controller limits its own commands; once the ramp has met them they pass as they are.
+    pc = PcCommander(period=0.05, timeout=0.3, a_max=1.0)
+    pc.measure(0.0)
+    pc.submit(0.0, 0.0, 0.0)
+    assert pc.next_command(0.0).v == 0.0 and not pc.ramping   # met at standstill
+    t, v, sent, wanted = 0.0, 0.0, [], []
+    for k in range(1, 60):                                     # 10 Hz, 0.1 m/s steps and back
+        t = k * 0.1
+        v = min(1.2, v + 0.1) if k < 30 else max(-0.3, v - 0.1)
+        pc.submit(v, 0.05 * math.sin(k), t)
+        frame = pc.next_command(t)
+        sent.append((frame.v, frame.delta, frame.enable))
+        wanted.append((v, 0.05 * math.sin(k), True))
+        pc.measure(v - 0.05)                                   # a lagging wheel changes nothing
+    assert sent == wanted
+    assert not pc.ramping
+
+
+def test_pc_ramp_follows_a_falling_set_point_at_once() -> None:
+    pc = PcCommander(period=0.05, timeout=0.3, a_max=1.0)
+    pc.measure(0.0)
+    sent = _ramp(pc, 1.0, 0.0, 0.0, 0.05, 5)                  # ramping: 0 .. 0.2
+    assert sent[-1] == pytest.approx(0.2) and pc.ramping
+    pc.submit(0.1, 0.0, 0.25)
+    assert pc.next_command(0.25).v == 0.1                      # below the ramp: at once
+    assert not pc.ramping
+    pc.measure(0.3)
+    pc.observe(_feedback(StatusBits.FAULT | StatusBits.WATCHDOG, Fault.WATCHDOG))
+    pc.next_command(0.3)
+    pc.observe(_feedback(StatusBits(0)))
+    assert _ramp(pc, -0.5, 0.0, 0.35, 0.05, 2) == pytest.approx([0.0, -0.05])  # reversing:
+    #                                                          stop at once, then ramp
+
+
+def test_pc_ramp_step_is_real_time_capped_at_one_period() -> None:
+    pc = PcCommander(period=0.05, timeout=0.3, a_max=1.0)
+    pc.measure(0.0)
+    pc.submit(1.0, 0.0, 0.0)
+    pc.next_command(0.0)
+    pc.submit(1.0, 0.0, 0.01)
+    assert pc.next_command(0.01).v == pytest.approx(0.01)      # an immediate frame 10 ms on
+    pc.submit(1.0, 0.0, 0.25)
+    assert pc.next_command(0.25).v == pytest.approx(0.06)      # a late one: one period
+
+
+def test_pc_block_stops_under_control_and_needs_a_zero_speed_set_point() -> None:
+    pc = PcCommander(period=0.05, timeout=0.3, a_max=1.0, fault_deceleration=1.5)
+    pc.measure(1.0)
+    _ramp(pc, 1.0, 0.1, 0.0, 0.05, 2)                          # following at 1.0 m/s
+    assert pc.block('two publishers') == (True, False)
+    assert pc.block('two publishers') == (False, False)        # started once
+    frames = [pc.next_command(0.1 + 0.05 * k) for k in range(1, 16)]   # no set points
+    speeds = [f.v for f in frames]
+    assert speeds[:3] == pytest.approx([0.925, 0.85, 0.775])   # 1.5 m/s^2, from the sent v
+    assert speeds[-1] == 0.0 and all(f.enable for f in frames)
+    assert pc.block('') == (False, True)
+    assert pc.hold is Hold.AWAIT_ZERO                          # never restarts by itself
+    pc.submit(0.5, 0.1, 1.0)
+    assert pc.next_command(1.0).enable is False
+    pc.submit(0.0, 0.1, 1.05)
+    assert pc.next_command(1.05).enable is True
+
+
+def test_pc_block_ramps_from_the_slower_of_sent_and_measured() -> None:
+    pc = PcCommander(period=0.05, timeout=0.3)
+    pc.measure(0.0)
+    pc.submit(0.0, 0.0, 0.0)
+    pc.next_command(0.0)
+    pc.submit(1.0, 0.0, 0.05)                                  # a foreign step got through
+    assert pc.next_command(0.05).v == 1.0
+    pc.measure(0.04)                                           # the PLC's ramp has only begun
+    pc.block('a second publisher')
+    assert pc.next_command(0.1).v == 0.0                       # not 0.925 m/s from 1.0
 
 
 def test_pc_final_frame_is_safe() -> None:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterator
 from dataclasses import replace
+import itertools
 import math
 from pathlib import Path
 import threading
@@ -161,14 +162,17 @@ def test_a_stale_set_point_gives_zero_speed_keeping_the_steering_never_earlier(
     rig = make_rig(clock)
     rig.frame(0)                                                    # ENABLE off, at t0
     rig.session.configure(replace(CONFIG, command_timeout=timeout))
+    rig.session.submit(0.0, 0.2)                                    # standstill: the re-arm
+    assert (rig.frame(1).v, rig.frame(1).enable) == (0.0, True)     # ramp (PC-9) has met it
+    clock.advance(0.01)                                             # the immediate-frame gap
     rig.session.submit(0.5, 0.2)                                    # sent at once, age 0
-    sent = [rig.frame(1)]
+    sent = [rig.frame(2)]
     # Off the 50 ms grid, one frame per step: ages 0.07, 0.14, 0.21, 0.28, then 0.35.
-    for index in range(2, 7):
+    for index in range(3, 8):
         clock.advance(0.07)
         sent.append(rig.frame(index))
     assert [(c.v, c.delta, c.enable) for c in sent] == expected    # PC-2
-    assert len(rig.frames) == 7                                     # nothing off the schedule
+    assert len(rig.frames) == 8                                     # nothing off the schedule
     snapshot = rig.session.snapshot()
     assert snapshot.command_age == pytest.approx(0.35)
     assert snapshot.stale is (timeout < 0.35)
@@ -345,9 +349,10 @@ def test_commands_are_refused_by_kind_never_clipped_and_logged_once_per_kind(rig
     at_limits = joints.read_command(*joints.command(CONFIG.v_max, -CONFIG.delta_max))
     rig.session.submit(*at_limits)
     rig.until(lambda: rig.frames and rig.frames[-1].enable, 'the accepted set point')
-    # Before it ENABLE off; after it the set point, or zero speed once it is stale.
-    assert {(c.v, c.delta) for c in rig.frames} <= {(0.0, 0.0), (1.5, -1.5708),
-                                                   (0.0, -1.5708)}
+    # Before it ENABLE off; after it the set point (ramped up from standstill, PC-9), or zero
+    # speed once it is stale: nothing of the refused ones.
+    assert all((c.v, c.delta) == (0.0, 0.0) if not c.enable else
+               c.delta == -1.5708 and 0.0 <= c.v <= 1.5 for c in list(rig.frames))
     snapshot = rig.session.snapshot()
     assert snapshot.refused == {'malformed': 2, 'unknown_joint': 1, 'not_finite': 1,
                                 'out_of_range': 3}
@@ -403,3 +408,72 @@ def test_a_worker_error_is_reported_and_enable_stays_off_until_a_zero_speed_comm
         rig.drive(0.5, 0.1)                                          # and on again
     finally:
         rig.close()
+
+
+def wheel_speeds(rig: Rig) -> list[float]:
+    """From now on, the emulated wheel's speed of every PLC cycle (mean over the cycle)."""
+    speeds: list[float] = []
+    rig.plc.on_step = lambda v, _delta, _h: speeds.append(v)
+    return speeds
+
+
+def max_rate(speeds: list[float], cycle: float) -> float:
+    """The largest |dv/dt| [m/s^2] between consecutive PLC cycles."""
+    return max(abs(b - a) / cycle for a, b in itertools.pairwise(list(speeds)))
+
+
+def test_after_a_link_trip_the_set_point_is_ramped_up_from_the_wheel_not_stepped(
+        rig: Rig) -> None:
+    # The finding: on re-arm the controller's set point went out at once, whatever the wheel.
+    speeds = wheel_speeds(rig)
+    rig.drive(0.7, 0.0)
+    start = len(rig.frames)
+    rig.plc.corrupt_received(3)                                     # a CRC-burst trip
+    rig.until(lambda: not all(c.enable for c in rig.frames[start:]), 'ENABLE off (PC-5)',
+              command=(0.7, 0.0))
+    rig.until(lambda: rig.frames[-1].v == 0.7 and not rig.session.snapshot().ramping,
+              're-armed and the ramp back at the set point', command=(0.7, 0.0))
+    after = list(rig.frames[start:])
+    rearm = max(i for i, c in enumerate(after) if not c.enable) + 1
+    ramp = [c.v for c in after[rearm:]]
+    # The PLC was ramping down (PLC-15) when the PC re-armed: it starts where the wheel was.
+    assert 0.2 < ramp[0] < 0.65
+    period = 1.0 / CONFIG.send_rate
+    assert all(0.0 <= b - a <= CONFIG.a_max * period + 1e-3         # PC-9 (+ 1 mm/s LSB)
+               for a, b in itertools.pairwise(ramp))
+    assert ramp[-1] == 0.7
+    assert max_rate(speeds, rig.plc.cycle) <= 1.6                   # the truck's figure
+    print(f'CRC trip at 0.7 m/s: re-armed at {ramp[0]:.3f} m/s, ramped in {len(ramp)} frames, '
+          f'max wheel acceleration {max_rate(speeds, rig.plc.cycle):.2f} m/s^2')
+
+
+def test_a_blocked_drive_command_stops_under_control_and_needs_a_zero_speed_command(
+        rig: Rig) -> None:
+    speeds = wheel_speeds(rig)
+    rig.drive(0.4, 0.1)
+    start = len(rig.frames)
+    rig.session.block('2 publishers on /drive_command: /intruder (gid 01.02)')
+    rig.until(lambda: abs(rig.plc.actuators.v) < 1e-3, 'standstill')
+    stop = list(rig.frames[start:])
+    assert all(c.enable for c in stop)                              # a ramp, not ENABLE off
+    falls = [a.v - b.v for a, b in itertools.pairwise(stop)]
+    assert max(falls) <= CONFIG.fault_deceleration / CONFIG.send_rate + 1e-3
+    assert stop[-1].v == 0.0 and max_rate(speeds, rig.plc.cycle) <= 1.6
+    snapshot = rig.session.snapshot()
+    command = health_reports(snapshot)[1]
+    assert command.level == ERROR and '/intruder (gid 01.02)' in command.message
+    assert command.values['blocked'] == snapshot.blocked
+    rig.session.submit(0.4, 0.1)                                    # not taken while blocked
+    rig.session.block('2 publishers on /drive_command: /intruder (gid 01.02)')
+    rig.session.block('')                                           # the intruder has left
+    assert rig.session.snapshot().hold is Hold.AWAIT_ZERO
+    held_from = len(rig.frames)
+    rig.until(lambda: len(rig.frames) > held_from + 4, 'frames after the block',
+              command=(0.4, 0.1))
+    # No restart by itself (a frame sent before the block cleared may arrive after `held_from`).
+    assert not any(c.enable for c in rig.frames[held_from + 2:])
+    rig.session.submit(0.0, 0.1)
+    rig.drive(0.4, 0.1)
+    assert rig.logged('drive_command blocked: 2 publishers') == 1
+    assert rig.logged('drive_command block cleared') == 1
+    assert 'blocked' not in health_reports(rig.session.snapshot())[1].values
