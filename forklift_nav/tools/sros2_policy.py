@@ -1,0 +1,290 @@
+"""The truck's SROS2 access policy: which node's enclave may publish, subscribe, serve, call what.
+
+Plain data (`truck_enclaves`) and the two XML forms of it, both as sros2 writes them:
+
+- `policy_xml`: the ROS policy (sros2's `policy.xml` format, version 0.2.0, schema
+  `sros2/policy/schemas/policy.xsd`), which `ros2 security create_permission` also reads;
+- `permissions_xml`: one enclave's DDS permissions document, what sros2's
+  `policy/templates/dds/permissions.xsl` makes of that policy (DDS names `rt/<ns>/<topic>`,
+  `rq/<service>Request`, `rr/<service>Reply`, topic groups sorted by their first name and
+  duplicates pruned, the `ros_discovery_info` rule sros2 adds for the DDS RMWs, default DENY).
+
+Names are ROS names: relative to the node's namespace, absolute with `/`, the node's own
+with `~/`. Every node gets what rcl and rclpy create for it (`/rosout`, `/parameter_events`,
+`/clock`, the parameter and type-description services) and `/diagnostics`. Beyond that:
+only the controller publishes `drive_command`; only `nav200_driver` and the simulator publish
+`pose`; only the goal senders publish `goal_pose`; `plc_bridge` and the simulator publish
+`drive_feedback`. `bag_play` may replay only what commands nothing. No ROS imports here.
+"""
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+import re
+import xml.etree.ElementTree as ET
+
+from forklift_nav.core.parameters import CONTROLLER
+from forklift_nav.nav200.parameters import NAV200_DRIVER
+from forklift_nav.plc.parameters import PLC_BRIDGE
+from forklift_nav.sim.parameters import PLANT_SIMULATOR
+
+POLICY_VERSION = '0.2.0'                 # sros2.policy.POLICY_VERSION
+DEFAULT_GOAL_SENDERS = ('send_goal',)     # the node of forklift_nav.tools.send_goal
+MAX_COMMON_NAME = 64                      # RFC 5280 ub-common-name: the enclave path is the CN
+
+# What rcl/rclpy (Jazzy) make for every node; sros2's test policies common/node/*.xml, with
+# the logger's topic absolute (rcl publishes /rosout whatever the namespace).
+PARAMETER_SERVICES = tuple(f'~/{name}' for name in (
+    'describe_parameters', 'get_parameter_types', 'get_parameters', 'list_parameters',
+    'set_parameters', 'set_parameters_atomically', 'get_type_description'))
+
+_NAME = re.compile(r'[A-Za-z_][A-Za-z0-9_]*')
+_XSI = 'http://www.w3.org/2001/XMLSchema-instance'
+_PERMISSIONS_XSD = 'http://www.omg.org/spec/DDS-SECURITY/20170901/omg_shared_ca_permissions.xsd'
+
+
+@dataclass(frozen=True)
+class Grants:
+    """What one enclave may do beyond what every node gets, in ROS names."""
+
+    publish: tuple[str, ...] = ()
+    subscribe: tuple[str, ...] = ()
+    serve: tuple[str, ...] = ()          # services it replies to
+    call: tuple[str, ...] = ()           # services it requests
+
+
+@dataclass(frozen=True)
+class EnclaveSpec:
+    """One node's enclave: `<namespace>/<node>`, and its grants."""
+
+    node: str
+    namespace: str                       # '' for the root namespace, else '/truck1' etc.
+    grants: Grants
+
+    @property
+    def path(self) -> str:
+        """The enclave path, which is also the subject CN of its certificate."""
+        return f'{self.namespace}/{self.node}'
+
+    @property
+    def ros_namespace(self) -> str:
+        """The namespace as a policy's `ns` attribute has it ('/' for the root)."""
+        return self.namespace or '/'
+
+
+def normalize_namespace(namespace: str) -> str:
+    """'' for the root namespace, else '/a/b' (a trailing '/' dropped); ValueError if bad."""
+    ns = namespace.rstrip('/')
+    if ns and not ns.startswith('/'):
+        raise ValueError(f"namespace {namespace!r} must be absolute (start with '/')")
+    for token in ns.split('/')[1:]:
+        if not _NAME.fullmatch(token):
+            raise ValueError(f'namespace {namespace!r}: {token!r} is not a name (letters, '
+                             'digits and _, not starting with a digit)')
+    return ns
+
+
+def check_node_name(name: str) -> str:
+    """`name` if it is a valid ROS node name, else ValueError."""
+    if not _NAME.fullmatch(name):
+        raise ValueError(f'{name!r} is not a node name (letters, digits and _, not starting '
+                         'with a digit)')
+    return name
+
+
+def truck_enclaves(namespace: str = '', goal_senders: Sequence[str] = DEFAULT_GOAL_SENDERS,
+                   simulator: bool = True) -> list[EnclaveSpec]:
+    """The enclaves of one truck's nodes under `namespace`; ValueError for a bad name.
+
+    Goal senders may publish `goal_pose`, call the controller's `~/cancel` and
+    `~/accept_pose`, and read all the truck's topics (bringup's node watches them), as
+    `bag_record` does. `simulator=False` leaves `plant_simulator` out, so that on the real
+    truck nothing but the driver may publish `pose`.
+    """
+    ns = normalize_namespace(namespace)
+    controller = CONTROLLER.node
+    nodes = {
+        controller: Grants(publish=('drive_command', 'controller_status', 'odom'),
+                           subscribe=('pose', 'goal_pose', 'drive_feedback'),
+                           serve=('~/cancel', '~/accept_pose')),
+        NAV200_DRIVER.node: Grants(publish=('pose',), subscribe=('drive_feedback',)),
+        PLC_BRIDGE.node: Grants(publish=('drive_feedback',), subscribe=('drive_command',)),
+        # Hardware mode: the truth and the cable services; direct mode also stands in for
+        # the driver (pose) and the bridge (drive_command in, drive_feedback out) and runs
+        # the clock.
+        PLANT_SIMULATOR.node: Grants(
+            publish=('sim/true_pose', 'sim/true_odom', 'pose', 'drive_feedback', '/clock'),
+            subscribe=('drive_command',), serve=('~/nav200_connected', '~/plc_connected')),
+    }
+    if not simulator:
+        del nodes[PLANT_SIMULATOR.node]
+    observed = tuple(sorted({'goal_pose', '/diagnostics'}.union(
+        *(grants.publish for grants in nodes.values())) - {'/clock'}))
+    nodes['bag_record'] = Grants(subscribe=observed)
+    # A bag may hold poses, goals and commands: on a secured graph they are not replayed.
+    nodes['bag_play'] = Grants(publish=('sim/true_pose', 'controller_status', '/clock'))
+    for sender in dict.fromkeys(goal_senders):
+        if check_node_name(sender) in nodes:
+            raise ValueError(f"goal sender {sender!r} is one of the truck's own nodes")
+        nodes[sender] = Grants(publish=('goal_pose',), subscribe=observed,
+                               call=(f'{controller}/cancel', f'{controller}/accept_pose'))
+    specs = [EnclaveSpec(node, ns, grants) for node, grants in nodes.items()]
+    for spec in specs:
+        if len(spec.path) > MAX_COMMON_NAME:
+            raise ValueError(f'enclave path {spec.path} is {len(spec.path)} characters; a '
+                             f'certificate common name holds at most {MAX_COMMON_NAME}')
+    return specs
+
+
+def _groups(grants: Grants) -> list[tuple[str, tuple[str, ...], tuple[str, ...]]]:
+    """(element, ALLOW attributes, sorted names) of a profile, in the policy's order."""
+    groups = [
+        ('topics', ('publish',), ('/rosout', '/diagnostics')),
+        ('topics', ('subscribe',), ('/clock',)),
+        ('topics', ('publish', 'subscribe'), ('/parameter_events',)),
+        ('services', ('reply', 'request'), PARAMETER_SERVICES),
+        ('topics', ('publish',), grants.publish),
+        ('topics', ('subscribe',), grants.subscribe),
+        ('services', ('reply',), grants.serve),
+        ('services', ('request',), grants.call),
+    ]
+    return [(element, attributes, tuple(sorted(names)))
+            for element, attributes, names in groups if names]
+
+
+def fully_qualified(name: str, namespace: str, node: str) -> str:
+    """A ROS name resolved as sros2's permissions.xsl resolves it (`ns` as in the policy)."""
+    if name.startswith('/'):
+        return name
+    ns = namespace if namespace.endswith('/') else namespace + '/'
+    return ns + node + name[1:] if name.startswith('~') else ns + name
+
+
+def dds_rules(spec: EnclaveSpec) -> tuple[list[str], list[str]]:
+    """(publish, subscribe) DDS topic names of an enclave, in permissions.xsl's order."""
+    publish: list[list[str]] = []
+    subscribe: list[list[str]] = []
+    for element, attributes, names in _groups(spec.grants):
+        full = [fully_qualified(n, spec.ros_namespace, spec.node) for n in names]
+        topic, request, reply = ([f'rt{n}' for n in full], [f'rq{n}Request' for n in full],
+                                 [f'rr{n}Reply' for n in full])
+        if element == 'topics':
+            publish += [topic] if 'publish' in attributes else []
+            subscribe += [topic] if 'subscribe' in attributes else []
+        else:     # the XSL's order: request (rq out, rr in), then reply (rr out, rq in)
+            if 'request' in attributes:
+                publish.append(request)
+                subscribe.append(reply)
+            if 'reply' in attributes:
+                publish.append(reply)
+                subscribe.append(request)
+    return _sorted_and_pruned(publish), _sorted_and_pruned(subscribe)
+
+
+def _sorted_and_pruned(groups: Iterable[list[str]]) -> list[str]:
+    """The XSL's "sort" mode (groups by their first name, stably) then "prune" mode."""
+    merged: list[str] = []
+    for group in sorted(groups, key=lambda g: g[0]):
+        merged += [name for name in group if name not in merged]
+    return merged
+
+
+def _text(parent: ET.Element, tag: str, text: str) -> ET.Element:
+    element = ET.SubElement(parent, tag)
+    element.text = text
+    return element
+
+
+def _serialized(root: ET.Element) -> str:
+    """As lxml's `tostring(pretty_print=True)` writes it: two-space indents, no declaration."""
+    ET.indent(root, space='  ')
+    return ET.tostring(root, encoding='unicode') + '\n'
+
+
+def policy_xml(specs: Sequence[EnclaveSpec]) -> str:
+    """The ROS policy document of these enclaves (valid against sros2's policy.xsd)."""
+    root = ET.Element('policy', {'version': POLICY_VERSION})
+    enclaves = ET.SubElement(root, 'enclaves')
+    for spec in specs:
+        enclave = ET.SubElement(enclaves, 'enclave', {'path': spec.path})
+        profile = ET.SubElement(ET.SubElement(enclave, 'profiles'), 'profile',
+                                {'ns': spec.ros_namespace, 'node': spec.node})
+        for element, attributes, names in _groups(spec.grants):
+            group = ET.SubElement(profile, element, dict.fromkeys(attributes, 'ALLOW'))
+            for name in names:
+                _text(group, element[:-1], name)
+    return '<?xml version="1.0" encoding="UTF-8"?>\n' + _serialized(root)
+
+
+def permissions_xml(spec: EnclaveSpec, domain_id: str, not_before: str, not_after: str) -> str:
+    """The DDS permissions document of one enclave, as sros2 writes `permissions.xml`.
+
+    `not_before` and `not_after` are the validity of the enclave's certificate, in the ISO
+    form sros2 passes to the XSL ('2024-05-01T12:00:00').
+    """
+    root = ET.Element('dds', {'xmlns:xsi': _XSI,
+                              'xsi:noNamespaceSchemaLocation': _PERMISSIONS_XSD})
+    grant = ET.SubElement(ET.SubElement(root, 'permissions'), 'grant', {'name': spec.path})
+    _text(grant, 'subject_name', f'CN={spec.path}')
+    validity = ET.SubElement(grant, 'validity')
+    _text(validity, 'not_before', not_before)
+    _text(validity, 'not_after', not_after)
+    publish, subscribe = dds_rules(spec)
+    for pub, sub in ((publish, subscribe), (['ros_discovery_info'], ['ros_discovery_info'])):
+        rule = ET.SubElement(grant, 'allow_rule')
+        _text(ET.SubElement(rule, 'domains'), 'id', domain_id)
+        for tag, names in (('publish', pub), ('subscribe', sub)):
+            if names:
+                topics = ET.SubElement(ET.SubElement(rule, tag), 'topics')
+                for name in names:
+                    _text(topics, 'topic', name)
+    _text(grant, 'default', 'DENY')
+    return _serialized(root)
+
+
+# sros2's policy/defaults/dds/governance.xml as its create_keystore writes it (lxml, without
+# the declaration): authenticated participants only, discovery and data encrypted, access
+# control on every topic.
+_GOVERNANCE = """\
+<dds xmlns:xsi="http://www.w3.org/2001/XMLSchema-instance" \
+xsi:noNamespaceSchemaLocation="http://www.omg.org/spec/DDS-SECURITY/20170901/\
+omg_shared_ca_governance.xsd">
+    <domain_access_rules>
+        <domain_rule>
+            <domains>
+              <id>{domain_id}</id>
+            </domains>
+            <allow_unauthenticated_participants>false</allow_unauthenticated_participants>
+            <enable_join_access_control>true</enable_join_access_control>
+            <discovery_protection_kind>ENCRYPT</discovery_protection_kind>
+            <liveliness_protection_kind>ENCRYPT</liveliness_protection_kind>
+            <rtps_protection_kind>SIGN</rtps_protection_kind>
+            <topic_access_rules>
+                <topic_rule>
+                    <topic_expression>*</topic_expression>
+                    <enable_discovery_protection>true</enable_discovery_protection>
+                    <enable_liveliness_protection>true</enable_liveliness_protection>
+                    <enable_read_access_control>true</enable_read_access_control>
+                    <enable_write_access_control>true</enable_write_access_control>
+                    <metadata_protection_kind>ENCRYPT</metadata_protection_kind>
+                    <data_protection_kind>ENCRYPT</data_protection_kind>
+                </topic_rule>
+            </topic_access_rules>
+        </domain_rule>
+    </domain_access_rules>
+</dds>
+"""
+
+
+def governance_xml(domain_id: str) -> str:
+    """The governance document sros2 writes for a domain."""
+    return _GOVERNANCE.format(domain_id=domain_id)
+
+
+def governance_domains(text: str) -> list[str]:
+    """The domain ids a governance document's rules name; ValueError if it is not XML."""
+    try:
+        root = ET.fromstring(text)
+    except ET.ParseError as exc:
+        raise ValueError(f'governance.xml is not XML: {exc}') from None
+    return [e.text or '' for e in root.iterfind('domain_access_rules/domain_rule/domains/id')]

@@ -1,0 +1,437 @@
+"""`sros2_keystore`: the keystore sros2 would write, with the truck's policy in it.
+
+Checked without DDS: the layout and symlinks of sros2 0.13, the certificates (each enclave's
+signed by the identity CA), the S/MIME files (verified by `openssl smime` against the
+permissions CA), who may publish what, the schemas and sros2's own XSL (where lxml is
+installed; copies in sros2_data/), a second run, bad input. One test runs the policy on DDS,
+where the Fast DDS that rclpy loads has the security plugins (apt builds; the PyPI wheels do
+not): there it is skipped with the reason.
+"""
+from __future__ import annotations
+
+import ast
+import copy
+import os
+from pathlib import Path
+import shutil
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+
+from cryptography import x509
+from cryptography.hazmat.primitives import hashes
+from cryptography.hazmat.primitives.asymmetric import ec
+from cryptography.x509.oid import NameOID
+from process_harness import Processes, run_tool
+import pytest
+
+from forklift_nav.tools.sros2_keystore import enclave_dir, load_cert, load_key, policy_path
+from forklift_nav.tools.sros2_policy import truck_enclaves
+
+NS = '/truck1'
+SENDERS = ('send_goal', 'bringup')
+NODES = ('configuration_controller', 'nav200_driver', 'plc_bridge', 'plant_simulator',
+         'bag_record', 'bag_play', *SENDERS)
+ENCLAVE_FILES = ('cert.pem', 'key.pem', 'governance.p7s', 'identity_ca.cert.pem',
+                 'permissions_ca.cert.pem', 'permissions.xml', 'permissions.p7s')
+DATA = Path(__file__).resolve().parent / 'sros2_data'
+PACKAGE = Path(__file__).resolve().parents[2] / 'forklift_nav'
+DOMAIN = os.environ['ROS_DOMAIN_ID']          # set by conftest
+
+
+def make_keystore(root: Path, *args: str, env: dict[str, str] | None = None
+                  ) -> subprocess.CompletedProcess:
+    return run_tool('-m', 'forklift_nav.tools.sros2_keystore', '--keystore', str(root), *args,
+                    env=env)
+
+
+@pytest.fixture(scope='module')
+def keystore(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    root = tmp_path_factory.mktemp('sros2') / 'keystore'
+    out = make_keystore(root, '--namespace', NS, '--goal-sender', *SENDERS)
+    assert out.returncode == 0, out.stderr
+    assert out.stderr == ''
+    return root
+
+
+def enclaves(root: Path) -> dict[str, Path]:
+    return {f'{NS}/{node}': root / 'enclaves' / NS.strip('/') / node for node in NODES}
+
+
+def permissions(folder: Path) -> ET.Element:
+    return ET.parse(folder / 'permissions.xml').getroot()
+
+
+def rule_topics(grant: ET.Element, kind: str) -> set[str]:
+    return {t.text for t in grant.iterfind(f'allow_rule/{kind}/topics/topic')}
+
+
+# --- layout and certificates --------------------------------------------------------------------
+
+def test_the_layout_is_sros2s_with_its_symlinks(keystore):
+    for name in ('ca', 'identity_ca', 'permissions_ca'):
+        assert (keystore / 'public' / f'{name}.cert.pem').is_file()
+        assert (keystore / 'private' / f'{name}.key.pem').is_file()
+    for role in ('identity_ca', 'permissions_ca'):   # one CA in both roles, as sros2 makes it
+        assert os.readlink(keystore / 'public' / f'{role}.cert.pem') == 'ca.cert.pem'
+        assert os.readlink(keystore / 'private' / f'{role}.key.pem') == 'ca.key.pem'
+    assert (keystore / 'enclaves' / 'governance.xml').is_file()
+    assert (keystore / 'enclaves' / 'governance.p7s').is_file()
+    found = {f'/{p.parent.relative_to(keystore / "enclaves").as_posix()}'
+             for p in (keystore / 'enclaves').glob('**/key.pem')}   # sros2's list_enclaves
+    assert found == set(enclaves(keystore))
+    for folder in enclaves(keystore).values():
+        assert sorted(p.name for p in folder.iterdir()) == sorted(ENCLAVE_FILES)
+        assert os.readlink(folder / 'identity_ca.cert.pem') == (
+            '../../../public/identity_ca.cert.pem')
+        assert os.readlink(folder / 'governance.p7s') == '../../governance.p7s'
+        assert (folder / 'permissions_ca.cert.pem').samefile(keystore / 'public' / 'ca.cert.pem')
+        assert (folder / 'key.pem').stat().st_mode & 0o077 == 0
+    assert policy_path(keystore, NS) == keystore / 'policies' / 'forklift_nav.truck1.policy.xml'
+    assert policy_path(keystore, NS).is_file()
+
+
+def test_the_ca_is_a_self_signed_p256_ca(keystore):
+    ca = load_cert(keystore / 'public' / 'ca.cert.pem')
+    assert ca.subject.rfc4514_string() == 'CN=sros2CA' == ca.issuer.rfc4514_string()
+    assert isinstance(ca.public_key(), ec.EllipticCurvePublicKey)
+    assert ca.public_key().curve.name == 'secp256r1'
+    assert isinstance(ca.signature_hash_algorithm, hashes.SHA256)
+    constraints = ca.extensions.get_extension_for_class(x509.BasicConstraints)
+    assert constraints.critical and constraints.value.ca and constraints.value.path_length == 1
+    ca.verify_directly_issued_by(ca)
+
+
+def test_every_enclave_certificate_is_signed_by_the_identity_ca(keystore):
+    ca = load_cert(keystore / 'public' / 'identity_ca.cert.pem')
+    for path, folder in enclaves(keystore).items():
+        cert = load_cert(folder / 'cert.pem')
+        assert cert.subject.get_attributes_for_oid(NameOID.COMMON_NAME)[0].value == path
+        assert cert.issuer == ca.subject
+        assert isinstance(cert.signature_hash_algorithm, hashes.SHA256)
+        ca.public_key().verify(cert.signature, cert.tbs_certificate_bytes,
+                               ec.ECDSA(hashes.SHA256()))     # raises if not the CA's
+        assert not cert.extensions.get_extension_for_class(x509.BasicConstraints).value.ca
+        key = load_key(folder / 'key.pem')
+        assert key.curve.name == 'secp256r1' and key.public_key() == cert.public_key()
+
+
+# --- the signed files ----------------------------------------------------------------------------
+
+def smime_verify(signed: Path, ca: Path) -> subprocess.CompletedProcess:
+    return subprocess.run(['openssl', 'smime', '-verify', '-in', str(signed), '-CAfile', str(ca),
+                           '-text'], capture_output=True, timeout=30)
+
+
+@pytest.mark.skipif(shutil.which('openssl') is None, reason='no openssl to verify S/MIME with')
+def test_signed_files_verify_against_the_permissions_ca(keystore, tmp_path):
+    ca = keystore / 'public' / 'permissions_ca.cert.pem'
+    pairs = [(keystore / 'enclaves' / 'governance.xml', keystore / 'enclaves' / 'governance.p7s')]
+    pairs += [(f / 'permissions.xml', f / 'permissions.p7s') for f in enclaves(keystore).values()]
+    for unsigned, signed in pairs:
+        out = smime_verify(signed, ca)
+        assert out.returncode == 0, out.stderr.decode()
+        assert out.stdout.replace(b'\r\n', b'\n') == unsigned.read_bytes()
+    # A changed grant no longer verifies, and neither does a foreign CA's signature.
+    signed = pairs[1][1].read_bytes()
+    forged = tmp_path / 'forged.p7s'
+    forged.write_bytes(signed.replace(b'<default>DENY</default>', b'<default>ALLOW</default>'))
+    assert smime_verify(forged, ca).returncode != 0
+    other = tmp_path / 'other'
+    assert make_keystore(other).returncode == 0
+    assert smime_verify(pairs[1][1], other / 'public' / 'ca.cert.pem').returncode != 0
+
+
+# --- the grants ----------------------------------------------------------------------------------
+
+def publishers(root: Path) -> dict[str, set[str]]:
+    """{DDS topic: enclaves allowed to publish it}."""
+    found: dict[str, set[str]] = {}
+    for path, folder in enclaves(root).items():
+        for topic in rule_topics(permissions(folder).find('permissions/grant'), 'publish'):
+            found.setdefault(topic, set()).add(path)
+    return found
+
+
+def test_drive_command_pose_and_goals_have_only_their_publishers(keystore):
+    by_topic = publishers(keystore)
+    assert by_topic['rt/truck1/drive_command'] == {f'{NS}/configuration_controller'}
+    assert by_topic['rt/truck1/goal_pose'] == {f'{NS}/{s}' for s in SENDERS}
+    assert by_topic['rt/truck1/pose'] == {f'{NS}/nav200_driver', f'{NS}/plant_simulator'}
+    assert by_topic['rt/truck1/drive_feedback'] == {f'{NS}/plc_bridge', f'{NS}/plant_simulator'}
+    for topic in ('rt/rosout', 'rt/diagnostics', 'rt/parameter_events', 'ros_discovery_info'):
+        assert by_topic[topic] == set(enclaves(keystore))
+    assert not any(topic.startswith('rt/drive') for topic in by_topic)   # no un-namespaced
+
+
+def test_each_grant_is_its_enclaves_and_denies_the_rest(keystore):
+    for path, folder in enclaves(keystore).items():
+        node = path.rsplit('/', 1)[1]
+        root = permissions(folder)
+        assert root.tag == 'dds'
+        (grant,) = root.findall('permissions/grant')
+        assert grant.get('name') == path
+        assert grant.findtext('subject_name') == f'CN={path}'
+        cert = load_cert(folder / 'cert.pem')
+        assert grant.findtext('validity/not_before') == (
+            cert.not_valid_before_utc.replace(tzinfo=None).isoformat())
+        assert grant.findtext('validity/not_after') == (
+            cert.not_valid_after_utc.replace(tzinfo=None).isoformat())
+        assert {e.text for e in grant.iterfind('allow_rule/domains/id')} == {DOMAIN}
+        assert grant.findtext('default') == 'DENY' and grant.find('deny_rule') is None
+        for service in ('get_parameters', 'set_parameters', 'get_type_description'):
+            assert f'rr/truck1/{node}/{service}Reply' in rule_topics(grant, 'publish')
+            assert f'rq/truck1/{node}/{service}Request' in rule_topics(grant, 'subscribe')
+    controller = permissions(enclaves(keystore)[f'{NS}/configuration_controller'])
+    assert 'rq/truck1/configuration_controller/cancelRequest' in rule_topics(
+        controller.find('permissions/grant'), 'subscribe')
+    sender = permissions(enclaves(keystore)[f'{NS}/send_goal']).find('permissions/grant')
+    assert 'rq/truck1/configuration_controller/cancelRequest' in rule_topics(sender, 'publish')
+    assert 'rt/truck1/controller_status' in rule_topics(sender, 'subscribe')
+
+
+def literal_names(source: str, method: str) -> set[str]:
+    """Names passed as literals (or f'{prefix}name') to `node.<method>(type, name, ...)`."""
+    names = set()
+    for call in ast.walk(ast.parse(source)):
+        if (isinstance(call, ast.Call) and isinstance(call.func, ast.Attribute)
+                and call.func.attr == method and len(call.args) >= 2):
+            arg = call.args[1]
+            if isinstance(arg, ast.JoinedStr) and isinstance(arg.values[-1], ast.Constant):
+                arg = arg.values[-1]
+            if isinstance(arg, ast.Constant) and isinstance(arg.value, str):
+                names.add(arg.value)
+    return names
+
+
+@pytest.mark.parametrize('node, source', [
+    ('configuration_controller', 'nodes/configuration_controller.py'),
+    ('nav200_driver', 'nodes/nav200_driver.py'), ('plc_bridge', 'nodes/plc_bridge.py'),
+    ('plant_simulator', 'nodes/plant_simulator.py'), ('send_goal', 'tools/send_goal.py'),
+    ('bringup', 'tools/bringup.py'),
+])
+def test_the_policy_grants_every_topic_a_node_creates(node, source):
+    spec = {s.node: s for s in truck_enclaves(NS, SENDERS)}[node]
+    text = (PACKAGE / source).read_text()
+    everyone = {'/rosout', '/diagnostics', '/parameter_events'}
+    for method, granted in (('create_publisher', spec.grants.publish),
+                            ('create_subscription', spec.grants.subscribe),
+                            ('create_service', spec.grants.serve)):
+        assert literal_names(text, method) <= set(granted) | everyone, method
+
+
+@pytest.mark.parametrize('node, source, made', [
+    ('bag_record', 'nodes/bag_record.py', "super().__init__('bag_record')"),
+    ('bag_play', 'nodes/bag_play.py', "rclpy.create_node('bag_play')"),
+    ('send_goal', 'tools/send_goal.py', "rclpy.create_node('send_goal')"),
+    ('bringup', 'tools/bringup.py', "rclpy.create_node('bringup')"),
+])
+def test_the_enclaves_are_named_after_the_nodes(node, source, made):
+    assert made in (PACKAGE / source).read_text()
+    assert node in {s.node for s in truck_enclaves(goal_senders=SENDERS)}
+
+
+def test_real_leaves_the_simulator_out_and_names_are_checked():
+    assert 'plant_simulator' not in {s.node for s in truck_enclaves(simulator=False)}
+    assert {s.path for s in truck_enclaves('/')} >= {'/configuration_controller', '/send_goal'}
+    for bad in ('truck1', '/truck 1', '/1truck', '/a//b'):
+        with pytest.raises(ValueError, match='namespace'):
+            truck_enclaves(bad)
+    with pytest.raises(ValueError, match='own nodes'):
+        truck_enclaves(goal_senders=['plc_bridge'])
+
+
+# --- sros2's schemas and XSL (lxml) --------------------------------------------------------------
+
+@pytest.fixture(scope='module')
+def lxml_etree():
+    return pytest.importorskip('lxml.etree', reason='lxml is not installed: schemas unchecked')
+
+
+def schema(etree, name: str):
+    text = (DATA / name).read_text().replace('http://www.w3.org/2001/03/xml.xsd',
+                                             (DATA / 'xml.xsd').as_uri())
+    return etree.XMLSchema(etree.fromstring(text.encode(), base_url=(DATA / name).as_uri()))
+
+
+def test_the_documents_validate_against_sros2s_schemas(keystore, lxml_etree):
+    etree = lxml_etree
+    schema(etree, 'governance.xsd').assertValid(
+        etree.parse(str(keystore / 'enclaves' / 'governance.xml')))
+    schema(etree, 'policy.xsd').assertValid(etree.parse(str(policy_path(keystore, NS))))
+    permissions_xsd = schema(etree, 'permissions.xsd')
+    for folder in enclaves(keystore).values():
+        permissions_xsd.assertValid(etree.parse(str(folder / 'permissions.xml')))
+
+
+def test_sros2s_xsl_makes_the_same_permissions_of_the_policy(keystore, lxml_etree):
+    """What `ros2 security create_permission KEYSTORE ENCLAVE POLICY` writes (sros2 0.13)."""
+    etree = lxml_etree
+    xsl = etree.XSLT(etree.parse(str(DATA / 'permissions.xsl')))
+    for path, folder in enclaves(keystore).items():
+        tree = etree.parse(str(policy_path(keystore, NS)))        # sros2 _policy.get_policy
+        enclave = tree.find(f'enclaves/enclave[@path="{path}"]')
+        policy = etree.Element('policy')
+        etree.SubElement(policy, 'enclaves').append(copy.deepcopy(enclave))
+        cert = load_cert(folder / 'cert.pem')
+        made = xsl(policy, not_valid_before=etree.XSLT.strparam(
+                       cert.not_valid_before_utc.replace(tzinfo=None).isoformat()),
+                   not_valid_after=etree.XSLT.strparam(
+                       cert.not_valid_after_utc.replace(tzinfo=None).isoformat()),
+                   allow_ros_discovery_topic=etree.XSLT.strparam('1'))
+        for element in made.findall('permissions/grant/*/domains/id'):
+            element.text = DOMAIN
+        assert etree.tostring(made, pretty_print=True) == (folder / 'permissions.xml').read_bytes()
+    governance = etree.parse(str(DATA / 'governance.xml'))     # sros2 _create_governance_file
+    for element in governance.findall('domain_access_rules/domain_rule/domains/id'):
+        element.text = DOMAIN
+    assert etree.tostring(governance, pretty_print=True) == (
+        keystore / 'enclaves' / 'governance.xml').read_bytes()
+
+
+# --- runs ----------------------------------------------------------------------------------------
+
+def test_a_second_run_keeps_the_ca_and_the_enclave_keys(tmp_path):
+    root = tmp_path / 'ks'
+    assert make_keystore(root).returncode == 0
+    kept = {p: p.read_bytes() for p in [root / 'public' / 'ca.cert.pem',
+                                        root / 'private' / 'ca.key.pem',
+                                        root / 'enclaves' / 'governance.p7s',
+                                        *root.glob('enclaves/*/key.pem'),
+                                        *root.glob('enclaves/*/cert.pem')]}
+    again = make_keystore(root, '--goal-sender', 'operator_panel')
+    assert again.returncode == 0, again.stderr
+    assert 'CA kept' in again.stdout
+    assert all(p.read_bytes() == data for p, data in kept.items())
+    assert 'send_goal' in again.stderr and len(again.stderr.splitlines()) == 1  # stale, warned
+    assert (root / 'enclaves' / 'operator_panel' / 'cert.pem').is_file()
+    third = make_keystore(root, '--namespace', '/truck2')     # another truck, the same CA
+    assert third.returncode == 0 and third.stderr == ''
+    cert = load_cert(enclave_dir(root, '/truck2/plc_bridge') / 'cert.pem')
+    cert.verify_directly_issued_by(load_cert(root / 'public' / 'ca.cert.pem'))
+
+
+@pytest.mark.parametrize('args, words', [
+    (['--namespace', 'truck1'], "must be absolute"),
+    (['--namespace', '/truck 1'], 'is not a name'),
+    (['--goal-sender', 'send-goal'], 'is not a node name'),
+    (['--goal-sender', 'plc_bridge'], "truck's own nodes"),
+    (['--namespace', '/' + 'a' * 60], 'at most 64'),
+    (['--days', '0'], 'not a number of days'),
+    (['--days', 'ten'], 'not a number of days'),
+])
+def test_bad_input_gives_one_line_and_exit_code_2(tmp_path, args, words):
+    out = make_keystore(tmp_path / 'ks', *args)
+    assert out.returncode == 2, out.stdout
+    assert words in out.stderr and len(out.stderr.strip().splitlines()) == 1, out.stderr
+    assert not (tmp_path / 'ks').exists()
+
+
+def test_a_directory_that_is_not_a_keystore_is_left_alone(tmp_path):
+    (tmp_path / 'notes.txt').write_text('mine')
+    for root, words in ((tmp_path, 'neither empty nor an SROS2 keystore'),
+                        (tmp_path / 'notes.txt', 'is not a directory')):
+        out = make_keystore(root)
+        assert out.returncode == 2 and words in out.stderr
+        assert len(out.stderr.strip().splitlines()) == 1 and 'Traceback' not in out.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['notes.txt']
+    out = run_tool('-m', 'forklift_nav.tools.sros2_keystore')
+    assert out.returncode == 2 and len(out.stderr.strip().splitlines()) == 1
+
+
+def test_the_domain_must_be_the_keystores(tmp_path):
+    root = tmp_path / 'ks'
+    assert make_keystore(root).returncode == 0
+    other = str((int(DOMAIN) + 1) % 100)
+    for value, words in ((other, f'not ROS_DOMAIN_ID={other}'), ('x1', 'not a domain id')):
+        out = make_keystore(root, env={**os.environ, 'ROS_DOMAIN_ID': value})
+        assert out.returncode == 2 and words in out.stderr, out.stderr
+        assert len(out.stderr.strip().splitlines()) == 1
+
+
+# --- enforcement on DDS, where Fast DDS has the security plugins ---------------------------------
+
+PROBE = """
+import rclpy
+rclpy.init()
+for line in open('/proc/self/maps'):
+    if 'libfastrtps' in line or 'libfastdds' in line:
+        print(line.split()[-1])
+rclpy.shutdown()
+"""
+
+LISTENER = """
+import sys
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from sensor_msgs.msg import JointState
+rclpy.init(args=sys.argv)
+node = rclpy.create_node('plc_bridge')
+node.create_subscription(JointState, 'drive_command',
+                         lambda msg: print('heard', msg.name[0], flush=True), 10)
+print('listening', flush=True)
+try:
+    rclpy.spin(node)
+except (KeyboardInterrupt, ExternalShutdownException):
+    pass
+"""
+
+TALKER = """
+import sys
+import time
+import rclpy
+from sensor_msgs.msg import JointState
+rclpy.init(args=sys.argv)
+node = rclpy.create_node(sys.argv[1])       # the enclave's node: its services are granted
+try:
+    publisher = node.create_publisher(JointState, 'drive_command', 10)
+except Exception as exc:
+    print('refused:', str(exc).splitlines()[0], flush=True)
+    sys.exit(3)
+end = time.monotonic() + float(sys.argv[2])
+try:
+    while time.monotonic() < end:
+        publisher.publish(JointState(name=[sys.argv[1]]))
+        time.sleep(0.1)
+except KeyboardInterrupt:
+    pass
+"""
+
+
+def fast_dds_security() -> str:
+    """'' where the Fast DDS library rclpy loads has the security plugins, else why not."""
+    out = subprocess.run([sys.executable, '-c', PROBE], capture_output=True, text=True,
+                         timeout=60)
+    libraries = sorted(set(out.stdout.split()))
+    if out.returncode != 0 or not libraries:
+        return f'rclpy did not load Fast DDS (RMW {os.environ.get("RMW_IMPLEMENTATION")})'
+    if not any(b'builtin.PKI-DH' in Path(lib).read_bytes() for lib in libraries):
+        return f'{libraries[0]} is built without the DDS Security plugins (builtin.PKI-DH)'
+    return ''
+
+
+@pytest.mark.dds
+def test_a_non_controller_enclave_cannot_reach_drive_command(tmp_path, processes: Processes):
+    reason = fast_dds_security()
+    if reason:
+        pytest.skip(reason)
+    root = tmp_path / 'ks'
+    assert make_keystore(root, '--namespace', '/sec').returncode == 0
+    env = {**os.environ, 'ROS_SECURITY_ENABLE': 'true', 'ROS_SECURITY_STRATEGY': 'Enforce',
+           'ROS_SECURITY_KEYSTORE': str(root), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
+
+    def start(code: str, label: str, node: str, *args: str):
+        return processes.launch([sys.executable, '-c', code, *args, '--ros-args', '-r',
+                                 '__ns:=/sec', '--enclave', f'/sec/{node}'], env, label=label)
+
+    listener = start(LISTENER, 'listener', 'plc_bridge')
+    listener.wait_until(lambda: 'listening' in listener.output(), 'the listener', 30.0)
+    controller = start(TALKER, 'controller', 'configuration_controller',
+                       'configuration_controller', '30')
+    listener.wait_until(lambda: 'heard configuration_controller' in listener.output(),
+                        "the controller's command (security set up right)", 30.0)
+    controller.stop()
+    intruder = start(TALKER, 'intruder', 'nav200_driver', 'nav200_driver', '5')
+    code = intruder.wait(timeout=30.0)
+    assert code == 3 or 'heard nav200_driver' not in listener.output(), intruder.output()
+    assert 'heard nav200_driver' not in listener.output()
