@@ -14,11 +14,12 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
         (os.path.join('share', package_name, 'config'), glob('config/*.yaml')),
+        (os.path.join('share', package_name, 'config', 'drills'), glob('config/drills/*.yaml')),
         (os.path.join('share', package_name, 'launch'), glob('launch/*.launch.py')),
     ],
     # ROS itself (rclpy, messages) comes from apt on the truck and from requirements.txt in a
     # venv; it is never a pip requirement of the package.
-    install_requires=['setuptools'],
+    install_requires=['setuptools', 'cryptography'],
     zip_safe=False,
     maintainer='forklift_nav maintainers',
     maintainer_email='forklift-nav@example.com',
@@ -36,6 +37,7 @@ setup(
             'bringup = forklift_nav.tools.bringup:main',
             'bag_record = forklift_nav.nodes.bag_record:main',
             'bag_play = forklift_nav.nodes.bag_play:main',
+            'sros2_keystore = forklift_nav.tools.sros2_keystore:main',
         ],
     },
 )

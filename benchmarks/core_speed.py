@@ -4,6 +4,9 @@
     .venv/bin/python benchmarks/core_speed.py [--json]
 
 - controller time per step: `ConfigurationController.step` on a noisy drive (target <= 50 us);
+- supervision overhead: the same drive through `Supervisor` (the pose check against the wheel
+  odometry, fed 2.5 feedback samples per pose as the PLC sends them) against the bare
+  controller, in % of the controller's time per step (target <= 20 %, the safety issue);
 - simulator speed: one 60 s scenario, closed loop, as a real-time factor (target >= 200x);
 - Monte Carlo throughput: 500 trucks in one batch, simulated truck-seconds per wall second
   (target >= 20 000).
@@ -16,34 +19,68 @@ import statistics
 import time
 
 from forklift_nav.core.controller import Mode
-from forklift_nav.core.geometry import Pose2D
+from forklift_nav.core.drive_joints import DriveState
+from forklift_nav.core.geometry import Pose2D, yaw_to_quaternion
+from forklift_nav.core.parameters import CONTROLLER
+from forklift_nav.core.supervisor import Supervisor, SupervisorConfig
 from forklift_nav.sim.montecarlo import random_cases, run_batch
 from forklift_nav.sim.plant import PlantParams, Truck
 from forklift_nav.sim.scenario import make_controller, run_scenario
 
+Drive = list[tuple[Pose2D, list[DriveState]]]
 
-def controller_step_us(repeats: int = 5) -> float:
-    """Median over `repeats` of the mean step time along a noisy drive, until it is reached."""
+
+def recorded_drive() -> Drive:
+    """The poses of a real drive to the goal, each with the feedback samples before it."""
     plant = PlantParams.from_config()
     truck = Truck(plant, (3.0, 3.0, 0.0), seed=1)
-    poses = []
+    drive: Drive = []
     controller = make_controller('robust')
     controller.set_goal(Pose2D(0.0, 0.0, 0.0))
-    while controller.mode is not Mode.REACHED:   # the poses of a real drive to the goal
+    while controller.mode is not Mode.REACHED:
         pose = Pose2D(*truck.measure())
-        poses.append(pose)
         v, delta = controller.step(pose).command
-        for _ in range(10):
+        samples = []
+        for j in range(1, 11):
             truck.step(v, delta)
+            if j % 4 == 0 or j == 10:       # 25 Hz, about 2.5 samples per pose
+                a = truck.actuators
+                samples.append(DriveState(a.v, a.delta, a.delta_rate, a.wheel_angle))
+        drive.append((pose, samples))
+    return drive
+
+
+def controller_step_us(drive: Drive, repeats: int = 5) -> float:
+    """Median over `repeats` of the mean step time along a noisy drive, until it is reached."""
     times = []
     for _ in range(repeats):
         controller = make_controller('robust')
         controller.set_goal(Pose2D(0.0, 0.0, 0.0))
         t0 = time.perf_counter()
-        for pose in poses:
+        for pose, _samples in drive:
             controller.step(pose)
-        times.append((time.perf_counter() - t0) / len(poses) * 1e6)
+        times.append((time.perf_counter() - t0) / len(drive) * 1e6)
     return statistics.median(times)
+
+
+def supervised_step_us(drive: Drive, repeats: int = 5) -> tuple[float, int]:
+    """As `controller_step_us`, through the node's Supervisor with feedback; and its faults."""
+    times, faults = [], 0
+    quaternions = [yaw_to_quaternion(pose.theta) for pose, _ in drive]
+    config = SupervisorConfig.from_params(CONTROLLER.resolve())
+    for _ in range(repeats):
+        supervisor = Supervisor(make_controller('robust'), config)
+        supervisor.on_feedback(drive[0][1][0], 0, 0.0)
+        supervisor.on_goal('map', (0.0, 0.0, 0.0), yaw_to_quaternion(0.0))
+        t0 = time.perf_counter()
+        for k, ((pose, samples), q) in enumerate(zip(drive, quaternions, strict=True)):
+            for j, state in enumerate(samples):
+                t = k * 0.1 + 0.04 * j
+                supervisor.on_feedback(state, round(t * 1e9), t)
+            supervisor.on_pose('map', pose.x, pose.y, q, k * 0.1 + 0.1, round(k * 1e8 + 1e8))
+        times.append((time.perf_counter() - t0) / len(drive) * 1e6)
+        faults = supervisor.faults_seen
+    return statistics.median(times), faults
 
 
 def real_time_factor(repeats: int = 5) -> float:
@@ -69,13 +106,21 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--json', action='store_true')
     args = parser.parse_args()
-    report = {'controller_step_us': controller_step_us(),
+    drive = recorded_drive()
+    bare = controller_step_us(drive)
+    supervised, faults = supervised_step_us(drive)
+    report = {'controller_step_us': bare, 'supervised_step_us': supervised,
+              'supervision_overhead_percent': 100.0 * (supervised - bare) / bare,
+              'supervision_faults': faults,
               'scenario_real_time_factor': real_time_factor(),
               'batch_truck_seconds_per_second': batch_throughput()}
     if args.json:
         print(json.dumps(report))
     else:
         print(f"controller step:       {report['controller_step_us']:8.1f} us   (target <= 50)")
+        print(f"supervised step:       {report['supervised_step_us']:8.1f} us   "
+              f"(+{report['supervision_overhead_percent']:.0f} %, target <= 20 %; "
+              f"{faults} faults on the honest drive)")
         print(f"60 s scenario:         {report['scenario_real_time_factor']:8.0f} x    "
               '(target >= 200 x real time)')
         print(f"500-truck Monte Carlo: {report['batch_truck_seconds_per_second']:8.0f} "

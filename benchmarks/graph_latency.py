@@ -3,13 +3,15 @@
 
     .venv/bin/python benchmarks/graph_latency.py [--duration 30] [--json]
 
-This process plays the hardware: a NAV200 emulator and a PLC emulator on ptys. The real
+This process plays the hardware: a NAV200 emulator and a PLC emulator on ptys, and the truck's
+body that the PLC's wheel moves (the controller checks every pose against the wheels). The real
 `nav200_driver`, `configuration_controller` and `plc_bridge` run as processes between them.
 Latency: from the last byte of a NAV200 position reply written on the pty to the arrival of
-the PLC command frame that answers it. The emulated truck sways sideways a little, so every
-pose asks for a new steering angle and the answering frame is the first one carrying a new
-value after the reply. CPU: utime + stime of the three node processes (DDS threads included)
-and of this process (both emulators), over the run, in % of one core.
+the PLC command frame that answers it. The truck drives to a goal 90 m ahead and its reported
+pose sways sideways a little, so every pose asks for a new steering angle and the answering
+frame is the first one carrying a new value after the reply. CPU: utime + stime of the three
+node processes (DDS threads included) and of this process (both emulators), over the run, in %
+of one core.
 """
 from __future__ import annotations
 
@@ -31,6 +33,7 @@ from forklift_nav.nav200.emulator import Nav200Emulator
 from forklift_nav.params.params_file import default_params_file
 from forklift_nav.plc.emulator import PlcEmulator
 from forklift_nav.plc.protocol import CommandFrame
+from forklift_nav.sim.plant import Body, PlantParams
 from forklift_nav.tools.bringup import write_run_params
 
 BIN = Path(sys.executable).parent
@@ -52,11 +55,14 @@ class Frames:
             self._last = command.delta
 
 
-def sway(t0: float):
-    """A truck 3 m behind the goal, swaying 3 cm sideways with a 2 s period."""
+START, GOAL = (-45.0, 0.0, 0.0), ('45', '0', '0')      # 60 s of driving at 1.5 m/s
+
+
+def sway(body: Body, t0: float):
+    """The body's pose, swaying 3 cm sideways with a 2 s period."""
     def pose() -> tuple[float, float, float]:
         t = time.monotonic() - t0
-        return -3.0, 0.03 * math.sin(math.pi * t), 0.0
+        return body.x, body.y + 0.03 * math.sin(math.pi * t), body.theta
     return pose
 
 
@@ -64,8 +70,10 @@ def run(duration: float) -> dict:
     """Latency percentiles and CPU use of the node graph, run for `duration` seconds."""
     tmp = Path(tempfile.mkdtemp(prefix='graph_latency_'))
     frames = Frames()
-    nav200 = Nav200Emulator(sway(time.monotonic()), link_path=str(tmp / 'nav200')).start()
-    plc = PlcEmulator(link_path=str(tmp / 'plc'), on_command=frames).start()
+    body = Body(PlantParams.from_config(), *START, slip=False)
+    nav200 = Nav200Emulator(sway(body, time.monotonic()), link_path=str(tmp / 'nav200')).start()
+    plc = PlcEmulator(link_path=str(tmp / 'plc'), on_command=frames,
+                      on_step=body.advance).start()
     ns = f'/bench{os.getpid()}'
     ports = write_run_params(tmp / 'ports.yaml', ns, {'nav200_driver': {'port': nav200.path},
                                                       'plc_bridge': {'port': plc.path}})
@@ -75,7 +83,7 @@ def run(duration: float) -> dict:
                                       stderr=subprocess.STDOUT)
                for name in ('nav200_driver', 'plc_bridge', 'configuration_controller')}
     try:
-        goal = subprocess.run([str(BIN / 'send_goal'), '0', '0', '0', '--ros-args', '-r',
+        goal = subprocess.run([str(BIN / 'send_goal'), *GOAL, '--ros-args', '-r',
                                f'__ns:={ns}'], capture_output=True, text=True, timeout=60)
         if goal.returncode != 0:
             raise RuntimeError(f'send_goal failed: {goal.stderr}')

@@ -14,6 +14,7 @@
     limits:
       v_max: 1.5              # |v| [m/s], drive-wheel speed; indoor AGV speed of a 1.5 t truck
       a_max: 1.0              # |dv/dt| [m/s^2]; keeps a laden truck's load on the forks
+      fault_deceleration: 1.5 # [m/s^2] a fault stop (category 1): 1.5 m/s in 1 s, 0.75 m
       delta_max: 1.5708       # |delta| [rad]; pi/2, the wheel turns across for turning in place
       delta_rate_max: 1.5     # |d delta/dt| [rad/s]; a quarter turn in about 1 s
       steering_error_max: 0.35  # [rad] no wheel speed while the wheel is this far off
@@ -42,8 +43,14 @@
     escape_time: 1.0          # t_epsilon [s] of Remark 2
     progress_timeout: 15.0    # [s] without rho falling 10 %: fall back to turn-drive-turn
     frame_id: map             # frame of poses and goals (no tf: others are refused)
+    goal_senders: ''          # e.g. 'send_goal, rviz2': only these may publish goal_pose; '': anyone
     pose_timeout: 0.3         # [s] no pose for this long: stop, fault
-    jump_margin: 0.1          # [m] a pose further than v_max dt 1.5 + this from the last: stop
+    feedback_timeout: 0.25    # [s] no drive_feedback (25 Hz) for this long with a goal: stop, fault
+    pose_check:               # each fix against the wheel odometry (README "Safety")
+      position_margin: 0.15   # [m] two fixes' noise (2 x 0.01) and their timing against the wheels
+      heading_margin: 0.1     # [rad]
+      slip: 0.1               # [1/m] added per metre rolled since the last trusted fix
+      recovery_time: 1.0      # [s] after a fault, fixes agree this long before the truck moves
     workspace:                # goals outside are refused [m]
       x_min: -50.0
       x_max: 50.0
@@ -99,6 +106,7 @@
     baudrate: 115200          # 8N1; a 26-byte feedback frame takes 2.3 ms (docs/plc-protocol.md)
     send_rate: 20.0           # [Hz] fixed command-frame rate, 4 frames per PLC watchdog (200 ms)
     command_timeout: 0.3      # [s] drive_command older than this: zero speed, steering held
+    commander: configuration_controller   # the only node drive_command is taken from
     feedback_timeout: 0.2     # [s] no feedback frame for this long: link down in /diagnostics
     traction_joint: traction_joint
     steering_joint: steering_joint

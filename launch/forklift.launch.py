@@ -5,14 +5,16 @@
 
 The same graph as the `bringup` command: plant simulator (unless sim:=false), NAV200 driver,
 PLC bridge and configuration controller, all with one params file. With the simulator the
-driver and the bridge open its ptys; without it, the ports of the params file.
+driver and the bridge open its ptys; without it, the ports of the params file. The simulated
+graph stays on this machine (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST unless set), so that a demo
+never reaches a real truck on the same network.
 """
 import os
 
 from ament_index_python.packages import get_package_share_directory
-from launch.actions import DeclareLaunchArgument
+from launch.actions import DeclareLaunchArgument, SetEnvironmentVariable
 from launch.conditions import IfCondition, UnlessCondition
-from launch.substitutions import LaunchConfiguration
+from launch.substitutions import EnvironmentVariable, LaunchConfiguration
 from launch_ros.actions import Node
 
 from launch import LaunchDescription
@@ -46,6 +48,10 @@ def generate_launch_description():
                               description='parameters of every node'),
         DeclareLaunchArgument('sim', default_value='true',
                               description='run the plant simulator and use its ports'),
+        SetEnvironmentVariable('ROS_AUTOMATIC_DISCOVERY_RANGE',
+                               EnvironmentVariable('ROS_AUTOMATIC_DISCOVERY_RANGE',
+                                                   default_value='LOCALHOST'),
+                               condition=IfCondition(sim)),
         *simulated, *real,
         node('configuration_controller'),
     ])

@@ -35,9 +35,11 @@ import yaml
 
 from forklift_nav.bags import TYPESTORE
 from forklift_nav.bags.qos import INFINITE
+from forklift_nav.core.drive_joints import DriveJoints, DriveState
 from forklift_nav.core.geometry import quaternion_to_yaw, yaw_to_quaternion
 from forklift_nav.core.supervisor import Supervisor
 from forklift_nav.params.params_file import node_params
+from forklift_nav.ros.messages import drive_feedback_message
 from forklift_nav.sim.plant import PlantParams, Truck
 
 NAMESPACE = '/truck1'
@@ -55,8 +57,9 @@ def stamp_ns(stamp: Any) -> int:
 class SimTruck:
     """The plant behind `configuration_controller`, with the NAV200's poses.
 
-    It integrates a `Truck` for 0.1 s with the latest drive_command and publishes the NAV200
-    pose (system-default QoS, as the driver) and the true pose (sensor-data QoS). After the
+    It integrates a `Truck` for 0.1 s with the latest drive_command and publishes the PLC's
+    `drive_feedback` (as the bridge, stamped now), the NAV200 pose (system-default QoS, as the
+    driver) and the true pose (sensor-data QoS). After the
     tenth pose it sends the goal, once the command answering that pose is in, so that the goal
     lies between two poses.
     """
@@ -74,6 +77,8 @@ class SimTruck:
         self.true_pub = node.create_publisher(PoseStamped, 'sim/true_pose',
                                               qos_profile_sensor_data)
         self.goal_pub = node.create_publisher(PoseStamped, 'goal_pose', QoSProfile(depth=10))
+        self.feedback_pub = node.create_publisher(JointState, 'drive_feedback',
+                                                  QoSProfile(depth=10))
         node.create_subscription(JointState, 'drive_command', self._on_command,
                                  QoSProfile(depth=100))
         node.create_subscription(DiagnosticStatus, 'controller_status', self._on_status, 100)
@@ -104,6 +109,10 @@ class SimTruck:
         if self.published:
             for _ in range(round(0.1 * self.plant.inner_rate)):
                 self.truck.step(*self.command)
+        a = self.truck.actuators
+        self.feedback_pub.publish(drive_feedback_message(
+            DriveJoints(), DriveState(a.v, a.delta, a.delta_rate, a.wheel_angle),
+            self.ros.node.get_clock().now().to_msg()))
         msg = self._message(*self.truck.measure())
         self.pose_pub.publish(msg)
         self.true_pub.publish(self._message(*self.truck.pose))
@@ -165,6 +174,7 @@ def _record_loop(directory: Path, storage: str) -> RecordedRun:
         ros.spin_until(lambda: (
             node.count_publishers(f'{NAMESPACE}/drive_command') >= 1
             and sim.pose_pub.get_subscription_count() >= 2
+            and sim.feedback_pub.get_subscription_count() >= 2
             and sim.goal_pub.get_subscription_count() >= 2
             and sim.true_pub.get_subscription_count() >= 1
             and node.count_subscribers(f'{NAMESPACE}/drive_command') >= 2
@@ -221,6 +231,15 @@ def command_message(ns: int, omega: float, delta: float) -> Any:
         effort=np.array([], dtype=float))
 
 
+def feedback_message(ns: int, state: DriveState) -> Any:
+    """A rosbags sensor_msgs/JointState as the PLC bridge sends it."""
+    import numpy as np
+    names, position, velocity = DriveJoints().feedback(state)
+    return T['sensor_msgs/msg/JointState'](
+        header=_header(ns, 'base_link'), name=list(names), position=np.array(position),
+        velocity=np.array(velocity), effort=np.array([], dtype=float))
+
+
 def status_message(mode: str) -> Any:
     """A rosbags diagnostic_msgs/DiagnosticStatus with the controller's mode."""
     kv = T['diagnostic_msgs/msg/KeyValue']
@@ -246,7 +265,11 @@ def write_drive_bag(path: Path, storage: str = 'mcap', namespace: str = '',
                     seconds: float = 16.0, goal: Sequence[float] = GOAL,
                     rosbag2_style: bool = False, pose_type: str = 'geometry_msgs/msg/PoseStamped',
                     goal_at: float = 1.05) -> Drive:
-    """A drive of the simulated truck under a `Supervisor` with the shipped parameters."""
+    """A drive of the simulated truck under a `Supervisor` with the shipped parameters.
+
+    The PLC's feedback comes every 40 ms of the inner loop (and once before the first pose),
+    stamped and received when it is measured; the supervisor sees every message in bag order.
+    """
     params = node_params('configuration_controller')
     sup = Supervisor.from_params(params)
     radius = float(params['truck.wheel_radius'])
@@ -257,6 +280,14 @@ def write_drive_bag(path: Path, storage: str = 'mcap', namespace: str = '',
     poses, commands = [], {}
     goal_ns = t0 + round(goal_at * 1e9)
     goal_sent, reached_ns, command = False, None, (0.0, 0.0)
+
+    def feedback(ns: int) -> None:
+        a = truck.actuators
+        state = DriveState(a.v, a.delta, a.delta_rate, a.wheel_angle)
+        events.append(('drive_feedback', ns, feedback_message(ns, state)))
+        sup.on_feedback(state, ns, ns * 1e-9)
+
+    feedback(t0 - 40_000_000)
     for k in range(round(seconds / 0.1)):
         stamp = t0 + k * 100_000_000
         if not goal_sent and stamp > goal_ns:
@@ -280,17 +311,21 @@ def write_drive_bag(path: Path, storage: str = 'mcap', namespace: str = '',
         if goal_sent and reached_ns is None and mode == 'reached':
             reached_ns = received
         command = (out.v, out.delta)
-        for _ in range(round(0.1 * plant.inner_rate)):
+        for j in range(1, round(0.1 * plant.inner_rate) + 1):
             truck.step(*command)
+            if j % 4 == 0:
+                feedback(stamp + j * 10_000_000)
     # A stop from the controller's timer: stamped with its own time, it answers no pose.
     end = t0 + round(seconds * 1e9)
     events.append(('drive_command', end + 2_000_000, command_message(end, 0.0, command[1])))
     prefix = namespace.rstrip('/')
     types = {'pose': pose_type, 'goal_pose': 'geometry_msgs/msg/PoseStamped',
              'drive_command': 'sensor_msgs/msg/JointState',
+             'drive_feedback': 'sensor_msgs/msg/JointState',
              'controller_status': 'diagnostic_msgs/msg/DiagnosticStatus'}
     offers = {'pose': QosReliability.BEST_EFFORT, 'goal_pose': QosReliability.RELIABLE,
               'drive_command': QosReliability.RELIABLE,
+              'drive_feedback': QosReliability.RELIABLE,
               'controller_status': QosReliability.RELIABLE}
     messages = []
     plugin = StoragePlugin.MCAP if storage == 'mcap' else StoragePlugin.SQLITE3

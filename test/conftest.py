@@ -17,6 +17,9 @@ import pytest
 # (valid Linux domain ids are 0..101).
 os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+# The transport of the package's own processes (forklift_nav.ros.node_main.init), for the
+# tests' nodes too: Fast DDS's shared memory stalls Python publishers now and then.
+os.environ.setdefault('FASTDDS_BUILTIN_TRANSPORTS', 'UDPv4')
 
 
 @pytest.fixture

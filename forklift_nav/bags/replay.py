@@ -1,8 +1,9 @@
 """Offline replay: a bag's poses and goals through the controller library, at CPU speed.
 
-Feeds the bag's `pose` and `goal_pose` through `Supervisor` exactly as the
-`configuration_controller` node does (bag time as the arrival time, `on_tick` every period),
-so with the recorded parameters it computes what the node computed. It compares the commands
+Feeds the bag's `pose`, `drive_feedback` and `goal_pose` through `Supervisor` exactly as the
+`configuration_controller` node does (bag time as the arrival time, `on_tick` every period and
+after every feedback sample), so with the recorded parameters it computes what the node
+computed. It compares the commands
 with the recorded `drive_command`, matched by stamp (a command carries the stamp of the pose
 it answers; the node's stop commands from its timer answer no pose and are only counted),
 and reports the poses, the matched commands, the largest and RMS differences of v_d and
@@ -138,7 +139,7 @@ class _Replayer:
 
     def __init__(self, params: Mapping[str, Any], result: ReplayResult, start_ns: int) -> None:
         self.sup = Supervisor.from_params(params)
-        self.period = float(params['period'])
+        self.tick = float(params['period'])     # the node's timer
         self.joints = DriveJoints.from_params(params)
         self.result = result
         self.start = start_ns * 1e-9
@@ -147,13 +148,13 @@ class _Replayer:
         self.recorded_mode = ''
 
     def advance_to(self, now: float) -> None:
-        """The node's timer: on_tick every period up to `now`."""
+        """The node's timer: on_tick every tick up to `now`."""
         if self.next_tick is None:
-            self.next_tick = now + self.period
+            self.next_tick = now + self.tick
         while self.next_tick <= now:
             if self.sup.on_tick(self.next_tick) is not None:
                 self.result.tick_stops += 1
-            self.next_tick += self.period
+            self.next_tick += self.tick
 
     def on_pose(self, data: bytes, now: float) -> None:
         stamp, frame_id, (x, y, _z, *orientation) = decode_pose(data)
@@ -184,6 +185,16 @@ class _Replayer:
         elif accepted:              # a refused goal leaves the truck as it was
             self.goal = goal
             self.recorded_mode = ''
+
+    def on_feedback(self, data: bytes, now: float) -> None:
+        stamp, names, position, velocity = decode_joint_state(data)
+        try:
+            state = self.joints.read_feedback(names, position, velocity)
+        except JointStateRefused:
+            return                         # the node refuses it too
+        self.sup.on_feedback(state, stamp or round(now * 1e9), now)
+        if self.sup.on_tick(now) is not None:     # the node checks its timeouts here too
+            self.result.tick_stops += 1
 
     def on_command(self, data: bytes, now: float) -> None:
         stamp, names, position, velocity = decode_joint_state(data)
@@ -232,12 +243,14 @@ def replay(bag: Path | str, params: Mapping[str, Any] | None = None,
             raise BagError(f'{reader.path} has no topic {ns}/pose')
         topics = {'pose': pose, 'goal': find_topic(reader, f'{ns}/goal_pose', POSE),
                   'command': find_topic(reader, f'{ns}/drive_command', JOINT_STATE),
+                  'feedback': find_topic(reader, f'{ns}/drive_feedback', JOINT_STATE),
                   'status': find_topic(reader, f'{ns}/controller_status', STATUS)}
         result = ReplayResult(str(bag), ns or '/', dict(changed_params or {}),
                               float(params['truck.wheel_radius']))
         replayer = _Replayer(params, result, reader.start_time)
         handlers = {topics['pose'].id: replayer.on_pose}
         for key, handler in (('goal', replayer.on_goal), ('command', replayer.on_command),
+                             ('feedback', replayer.on_feedback),
                              ('status', replayer.on_status)):
             if topics[key] is not None:
                 handlers[topics[key].id] = handler

@@ -33,7 +33,7 @@ from typing import Any
 
 from forklift_nav.core.control_laws import configuration_law, DriveCommand, Gains, turn_in_place
 from forklift_nav.core.geometry import Pose2D, wrap_angle
-from forklift_nav.core.limits import limit_command, Limits
+from forklift_nav.core.limits import limit_command, Limits, stop_command
 from forklift_nav.core.navigation import (
     FORWARD,
     goal_region,
@@ -117,7 +117,7 @@ class ControllerConfig:
                           'phi_max')})
         limits = Limits(**{name: float(p[f'limits.{name}']) for name in
                            ('v_max', 'a_max', 'delta_max', 'delta_rate_max',
-                            'steering_error_max', 'turn_rate_max')})
+                            'steering_error_max', 'turn_rate_max', 'fault_deceleration')})
         if p['law'] not in ('robust', 'nominal'):
             raise ValueError(f"law must be 'robust' or 'nominal', not {p['law']!r}")
         floats = ('xy_tolerance', 'yaw_tolerance', 'settle_time', 'final_radius',
@@ -194,13 +194,25 @@ class ConfigurationController:
         self._reached_before_fault = False
         self.mode = Mode.IDLE
 
-    def fault(self) -> DriveCommand:
-        """Stop at once (stale or jumping pose, ...); call `resume` when the cause is gone."""
+    def fault(self, dt: float | None = None) -> DriveCommand:
+        """A fault stop: decelerate at `limits.fault_deceleration` over `dt` (None: T).
+
+        Called for every command while the fault lasts; `resume` when the cause is gone.
+        """
         if self.mode is not Mode.STOPPED:
             self._reached_before_fault = self.mode is Mode.REACHED
         self.mode = Mode.STOPPED
-        self.command = DriveCommand(0.0, self.command.delta)
+        self.command = stop_command(self.command, self.config.limits, self._interval(dt))
         return self.command
+
+    def seed(self, measured: DriveCommand) -> None:
+        """Start the next command's rate limits from the truck's measured speed and steering.
+
+        Called when the controller takes over a standing or stopping truck (a new goal, the
+        end of a fault): the last command says nothing of where a restarted bridge, a tripped
+        PLC or a hand on the steering left the wheel.
+        """
+        self.command = measured
 
     def resume(self) -> None:
         """Leave a fault stop: go on to the goal, choosing the direction anew.
@@ -224,9 +236,9 @@ class ConfigurationController:
         the ramps, and a gap cannot allow a larger step than one period would.
         """
         period = self.config.gains.period
-        interval = period if dt is None else min(max(dt, 0.0), period)
+        interval = self._interval(dt)
         if self.goal is None or self.mode in INACTIVE:
-            self.command = DriveCommand(0.0, self.command.delta)
+            self.command = stop_command(self.command, self.config.limits, interval)
             nav = None if self.goal is None else navigation_variables(pose, self.goal)
             return ControllerStatus(self.mode, self.command, nav, self.direction)
         nav = navigation_variables(pose, self.goal)
@@ -242,6 +254,11 @@ class ConfigurationController:
             self._travelled += (self.command.v * math.cos(self.command.delta)
                                 * (period if dt is None else max(dt, 0.0)))
         return ControllerStatus(self.mode, self.command, nav, self.direction)
+
+    def _interval(self, dt: float | None) -> float:
+        """The time the limits act over: dt within [0, T], T when unknown."""
+        period = self.config.gains.period
+        return period if dt is None else min(max(dt, 0.0), period)
 
     # --- driving with the laws -----------------------------------------------------------
 

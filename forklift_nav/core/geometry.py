@@ -36,3 +36,17 @@ def is_planar_unit_quaternion(x: float, y: float, z: float, w: float,
     """Tell whether a quaternion has unit norm and rotates about z only."""
     norm = math.sqrt(x * x + y * y + z * z + w * w)
     return abs(norm - 1.0) <= tolerance and math.hypot(x, y) <= tolerance
+
+
+def relative(origin: Pose2D, pose: Pose2D) -> Pose2D:
+    """`pose` in the frame of `origin` (origin^-1 * pose)."""
+    dx, dy = pose.x - origin.x, pose.y - origin.y
+    c, s = math.cos(origin.theta), math.sin(origin.theta)
+    return Pose2D(c * dx + s * dy, -s * dx + c * dy, pose.theta - origin.theta)
+
+
+def compose(origin: Pose2D, motion: Pose2D) -> Pose2D:
+    """`motion` (in the frame of `origin`) applied to `origin` (origin * motion)."""
+    c, s = math.cos(origin.theta), math.sin(origin.theta)
+    return Pose2D(origin.x + c * motion.x - s * motion.y, origin.y + s * motion.x + c * motion.y,
+                  origin.theta + motion.theta)

@@ -21,7 +21,8 @@ class Limits:
 
     |v| <= v_max [m/s], |dv/dt| <= a_max [m/s^2], |delta| <= delta_max [rad],
     |d delta/dt| <= delta_rate_max [rad/s], no speed at a steering error of
-    steering_error_max [rad], |dtheta/dt| <= turn_rate_max [rad/s] when turning in place.
+    steering_error_max [rad], |dtheta/dt| <= turn_rate_max [rad/s] when turning in place; a
+    stop (fault, cancel) decelerates at fault_deceleration [m/s^2].
     """
 
     v_max: float
@@ -30,10 +31,11 @@ class Limits:
     delta_rate_max: float
     steering_error_max: float
     turn_rate_max: float
+    fault_deceleration: float = 1.5
 
     def __post_init__(self) -> None:
         for name in ('v_max', 'a_max', 'delta_max', 'delta_rate_max', 'steering_error_max',
-                     'turn_rate_max'):
+                     'turn_rate_max', 'fault_deceleration'):
             value = getattr(self, name)
             if not (value > 0.0 and math.isfinite(value)):
                 raise ValueError(f'limit {name} must be a positive finite number, got {value}')
@@ -56,3 +58,14 @@ def limit_command(wanted: DriveCommand, previous: DriveCommand, limits: Limits,
     dv = limits.a_max * period
     v = previous.v + min(max(v - previous.v, -dv), dv)
     return DriveCommand(v, delta)
+
+
+def stop_command(previous: DriveCommand, limits: Limits, period: float) -> DriveCommand:
+    """One period of a controlled stop: v towards 0 at `fault_deceleration`, the wheel held.
+
+    A category-1 stop in the sense of ISO 3691-4: the drive brakes the truck under control
+    (from 1.5 m/s at 1.5 m/s^2: 1 s, 0.75 m), then stands; the PLC's e-stop chain and its
+    watchdog act on their own (docs/plc-protocol.md).
+    """
+    step = limits.fault_deceleration * period
+    return DriveCommand(previous.v - min(max(previous.v, -step), step), previous.delta)

@@ -21,11 +21,16 @@ TRUCK = (WHEELBASE, WHEEL_RADIUS)
 
 V_MAX = Param('limits.v_max', 1.5, '|v| limit of the drive wheel', 'm/s', 0.05, 3.0,
               read_only=True)
+A_MAX = Param('limits.a_max', 1.0, '|dv/dt| limit', 'm/s^2', 0.05, 2.0, read_only=True)
+FAULT_DECELERATION = Param(
+    'limits.fault_deceleration', 1.5, 'deceleration of a fault stop (category 1, ISO 3691-4)',
+    'm/s^2', 0.5, 2.0, read_only=True)
 DELTA_MAX = Param('limits.delta_max', 1.5708, '|delta| limit', 'rad', 0.1, 1.5718,
                   read_only=True)
 LIMITS = (
     V_MAX,
-    Param('limits.a_max', 1.0, '|dv/dt| limit', 'm/s^2', 0.05, 2.0, read_only=True),
+    A_MAX,
+    FAULT_DECELERATION,
     DELTA_MAX,
     Param('limits.delta_rate_max', 1.5, '|d delta/dt| limit', 'rad/s', 0.05, 3.0,
           read_only=True),
@@ -71,10 +76,20 @@ CONTROLLER = Schema('configuration_controller', (
           's', 0.0, 600.0),
     Param('frame_id', 'map', 'frame of poses and goals; goals in other frames are refused',
           read_only=True),
+    Param('goal_senders', '', 'comma-separated node names that may publish goal_pose (a goal '
+          'is refused while another node does); empty: anyone, as for rviz2', read_only=True),
     Param('pose_timeout', 0.3, 'no pose for this long: stop and report a fault', 's', 0.05,
           1.0, read_only=True),
-    Param('jump_margin', 0.1, 'a pose further than v_max dt 1.5 + this from the last: stop',
-          'm', 0.01, 1.0, read_only=True),
+    Param('feedback_timeout', 0.25, 'no drive_feedback for this long with a goal: stop, fault',
+          's', 0.05, 1.0, read_only=True),
+    Param('pose_check.position_margin', 0.15, 'a fix further than this (+ slip) from where '
+          'the wheels put the truck: stop', 'm', 0.03, 0.5, read_only=True),
+    Param('pose_check.heading_margin', 0.1, 'the same in heading', 'rad', 0.01, 0.5,
+          read_only=True),
+    Param('pose_check.slip', 0.1, 'what slip may add to the margins per metre rolled',
+          '1/m', 0.01, 0.3, read_only=True),
+    Param('pose_check.recovery_time', 1.0, 'after a fault, fixes agree this long before the '
+          'truck moves', 's', 0.2, 10.0, read_only=True),
     *(Param(f'workspace.{name}', default, f'goals with {name[0]} {side} are refused', 'm',
             -1e4, 1e4, read_only=True)
       for name, default, side in (('x_min', -50.0, 'below'), ('x_max', 50.0, 'above'),

@@ -1,13 +1,22 @@
 """What stands between the messages and the controller: checks, faults and the safe stop.
 
-`Supervisor` takes goals and poses as the `configuration_controller` node receives them (plain
-values and a time in seconds) and returns the command to send. It refuses a goal in another
-frame, with NaN or inf, with a quaternion that is not a unit rotation about z, or outside the
-workspace, and leaves the truck as it was; an empty frame id cancels (a CLI can send that). It
-stops the truck on a stale pose (none for `pose_timeout`), on a pose that jumps further than the
-truck can move, and resumes once poses are fresh and consistent again. Offline replay
-(`forklift_nav.bags.replay`) feeds recorded messages through the same class, so what it computes is
-what the node computed.
+`Supervisor` takes goals, poses and the drive's feedback as the `configuration_controller` node
+receives them (plain values, stamps in nanoseconds and a steady time in seconds) and returns
+the command to send. It refuses a goal in another frame, with NaN or inf, with a quaternion
+that is not a unit rotation about z, or outside the workspace, and leaves the truck as it was;
+an empty frame id cancels (a CLI can send that). The truck never acts on one unchecked input:
+
+- every fix is checked against the wheel odometry (`core.pose_check`, `core.odometry`);
+- no pose for `pose_timeout`, or no `drive_feedback` for `feedback_timeout` while there is a
+  goal, is a fault (`now` is a steady clock: `use_sim_time` changes the stamps, not whether
+  the checks run);
+- a drive that does not follow the commands (`TRACKING_BAND`) is a fault;
+- every fault stops the truck under control (`limits.fault_deceleration`) and is kept until the
+  fixes have agreed with the wheels for `pose_check.recovery_time`; then the commands start
+  again from the measured speed and steering, not from the last command.
+
+Offline replay (`forklift_nav.bags.replay`) feeds recorded messages through the same class, so
+what it computes is what the node computed.
 """
 from __future__ import annotations
 
@@ -18,9 +27,20 @@ from typing import Any
 
 from forklift_nav.core.control_laws import DriveCommand
 from forklift_nav.core.controller import ConfigurationController, ControllerConfig, Mode
+from forklift_nav.core.drive_joints import DriveState
 from forklift_nav.core.geometry import is_planar_unit_quaternion, Pose2D, quaternion_to_yaw
+from forklift_nav.core.odometry import OdometrySample, WheelOdometry
+from forklift_nav.core.pose_check import PoseCheck, PoseCheckConfig
 
-RECOVERY_POSES = 5   # consistent poses needed after a jump before the truck may move again
+# The kinds of fault, in the order the status names them.
+STALE_POSE, STALE_FEEDBACK, POSE_CHECK = 'stale pose', 'stale feedback', 'pose check'
+TRACKING, FOREIGN = 'drive tracking', 'foreign commander'
+KINDS = (STALE_POSE, STALE_FEEDBACK, POSE_CHECK, TRACKING, FOREIGN)
+# The drive follows the commands within TRACKING_BAND (the PLC's PD lags a ramp by < 0.25 m/s
+# in the Monte Carlo): further off for TRACKING_TIME means the PLC does not follow (a trip, an
+# e-stop, a drive fault). The fault holds until the stop has brought the command to 0 and the
+# truck stands (STANDING), so that the PLC sees the zero command it needs to re-arm.
+TRACKING_BAND, TRACKING_TIME, STANDING = 0.4, 0.5, 0.05    # [m/s], [s], [m/s]
 
 
 @dataclass(frozen=True)
@@ -29,8 +49,10 @@ class SupervisorConfig:
 
     frame_id: str
     pose_timeout: float
-    jump_margin: float
+    feedback_timeout: float
+    wheel_radius: float
     workspace: tuple[float, float, float, float]   # x_min, x_max, y_min, y_max [m]
+    pose_check: PoseCheckConfig
 
     @classmethod
     def from_params(cls, params: Mapping[str, Any]) -> SupervisorConfig:
@@ -39,9 +61,11 @@ class SupervisorConfig:
                        ('x_min', 'x_max', 'y_min', 'y_max'))
         config = cls(frame_id=str(params['frame_id']),
                      pose_timeout=float(params['pose_timeout']),
-                     jump_margin=float(params['jump_margin']), workspace=bounds)
-        if not (config.pose_timeout > 0.0 and config.jump_margin > 0.0):
-            raise ValueError('pose_timeout and jump_margin must be > 0')
+                     feedback_timeout=float(params['feedback_timeout']),
+                     wheel_radius=float(params['truck.wheel_radius']), workspace=bounds,
+                     pose_check=PoseCheckConfig.from_params(params))
+        if not (config.pose_timeout > 0.0 and config.feedback_timeout > 0.0):
+            raise ValueError('pose_timeout and feedback_timeout must be > 0')
         if not (bounds[0] < bounds[1] and bounds[2] < bounds[3]):
             raise ValueError(f'workspace bounds are empty: {bounds}')
         return config
@@ -68,16 +92,27 @@ class Supervisor:
     def __init__(self, controller: ConfigurationController, config: SupervisorConfig) -> None:
         self.controller = controller
         self.config = config
-        self.fault = ''
+        self.faults: dict[str, str] = {}        # kind -> what is wrong, while it lasts
         self.last_refusal = ''
-        self._last_pose: Pose2D | None = None
+        self.odometry = WheelOdometry(controller.config.wheelbase)
+        self.pose_check = PoseCheck(config.pose_check)
+        self.measured: DriveState | None = None
         self._last_pose_time: float | None = None
         self._last_stamp_ns: int | None = None
-        self._consistent = 0
+        self._last_feedback_time: float | None = None
+        self._last_command_time: float | None = None
+        self._off_track_since: int | None = None
         self._nav = (math.nan, math.nan, math.nan, math.nan)
         self.goals_accepted = 0
         self.goals_refused = 0
         self.poses_refused = 0
+        self.faults_seen = 0
+        self.feedback_refused = 0
+
+    @property
+    def fault(self) -> str:
+        """What stops the truck ('' when nothing does): every fault, in the order of KINDS."""
+        return '; '.join(self.faults[k] for k in KINDS if k in self.faults)
 
     @classmethod
     def from_params(cls, params: Mapping[str, Any]) -> Supervisor:
@@ -95,15 +130,22 @@ class Supervisor:
             return True, 'cancelled (empty frame_id)'
         reason = self._goal_problem(frame_id, position, orientation)
         if reason:
-            self.goals_refused += 1
-            self.last_refusal = reason
-            return False, reason
+            return False, self.refuse_goal(reason)
         goal = Pose2D(float(position[0]), float(position[1]), quaternion_to_yaw(*orientation))
+        standing = self.controller.mode in (Mode.IDLE, Mode.REACHED)
         self.controller.set_goal(goal)
-        if self.fault:
-            self.controller.fault()       # a new goal does not clear a fault
+        if standing and self.measured is not None:
+            self.controller.seed(DriveCommand(self.measured.v, self.measured.delta))
+        if self.faults:
+            self.controller.fault(0.0)    # a new goal does not clear a fault
         self.goals_accepted += 1
         return True, f'goal ({goal.x:.3f}, {goal.y:.3f}, {goal.theta:.3f}) accepted'
+
+    def refuse_goal(self, reason: str) -> str:
+        """Count a refused goal (also one the node refuses for its sender); the reason."""
+        self.goals_refused += 1
+        self.last_refusal = reason
+        return reason
 
     def _goal_problem(self, frame_id: str, position: Sequence[float],
                       orientation: Sequence[float]) -> str:
@@ -125,11 +167,45 @@ class Supervisor:
         """Forget the goal and stop."""
         self.controller.cancel()
 
-    # --- poses and time ----------------------------------------------------------------
+    # --- poses, feedback and time -------------------------------------------------------
+
+    def on_feedback(self, state: DriveState, stamp_ns: int,
+                    now: float) -> OdometrySample | None:
+        """A `drive_feedback` sample at steady time `now` [s]; returns the odometry after it.
+
+        A sample without a finite wheel angle says nothing of how far the truck rolled: it is
+        refused (None) and does not count as feedback.
+        """
+        if not math.isfinite(state.wheel_angle):
+            self.feedback_refused += 1
+            return None
+        self.measured = state
+        self._last_feedback_time = now
+        if self.faults.pop(STALE_FEEDBACK, None) is not None:
+            self.pose_check.distrust()    # the wheels are back: the fixes must agree anew
+        self._check_tracking(state, stamp_ns)
+        return self.odometry.update(state, self.config.wheel_radius, stamp_ns)
+
+    def _check_tracking(self, state: DriveState, stamp_ns: int) -> None:
+        """The truck's measured speed against the command it is following."""
+        commanded = self.controller.command.v
+        if TRACKING in self.faults:
+            if commanded == 0.0 and abs(state.v) < STANDING:
+                del self.faults[TRACKING]
+            return
+        if abs(commanded - state.v) <= TRACKING_BAND:
+            self._off_track_since = None
+            return
+        if self._off_track_since is None:
+            self._off_track_since = stamp_ns
+        if (stamp_ns - self._off_track_since) * 1e-9 >= TRACKING_TIME:
+            self._off_track_since = None
+            self._raise(TRACKING, f'drive tracking: commanded {commanded:.2f} m/s, the drive '
+                        f'does {state.v:.2f} m/s for {TRACKING_TIME:g} s (a PLC trip or stop?)')
 
     def on_pose(self, frame_id: str, x: float, y: float, orientation: Sequence[float],
                 now: float, stamp_ns: int | None = None) -> DriveCommand | None:
-        """A pose message at time `now` [s]; returns the command, or None for a refused pose.
+        """A pose message at steady time `now` [s]; the command, or None for a refused pose.
 
         `stamp_ns` is the pose's own stamp [ns]: the limits act over the time between two
         stamps, i.e. between two measurements, as the offline replay sees it too (integer
@@ -141,23 +217,46 @@ class Supervisor:
             self.poses_refused += 1
             return None
         pose = Pose2D(x, y, quaternion_to_yaw(*orientation))
-        jumped = self._jumped(pose, now)
+        stamp = stamp_ns if stamp_ns is not None else round(now * 1e9)
+        if self._stale(self._last_pose_time, now, self.config.pose_timeout):
+            self.pose_check.distrust()    # a gap (a paused node gets no tick): trust anew
+        self.faults.pop(STALE_POSE, None)
         dt = self._interval(now, stamp_ns)
-        self._last_pose, self._last_pose_time, self._last_stamp_ns = pose, now, stamp_ns
-        if jumped:
-            self._consistent = 0
-            return self._stop('pose jump: the pose moved further than the truck can')
-        self._consistent += 1
-        if self.fault and (not self.fault.startswith('pose jump')
-                           or self._consistent >= RECOVERY_POSES):
-            self.fault = ''
-            self.controller.resume()
-        if self.fault:
-            return self._stop(self.fault)
+        self._last_pose_time, self._last_stamp_ns = now, stamp_ns
+        self._check_feedback(now)
+        if self.pose_check.check(pose, stamp, self.odometry.at(stamp)):
+            self.faults.pop(POSE_CHECK, None)
+        else:
+            self._raise(POSE_CHECK, self.pose_check.fault or 'pose check: recovering')
+        if self.faults:
+            return self._stop(now)
+        if self.controller.mode is Mode.STOPPED:
+            self._take_over()
         status = self.controller.step(pose, dt)
+        self._last_command_time = now
         if status.nav is not None:
             self._nav = tuple(status.nav)
         return status.command
+
+    def _take_over(self) -> None:
+        """Leave a fault stop: the rate limits start from what the truck really does."""
+        self.controller.resume()
+        if self.measured is not None:
+            self.controller.seed(DriveCommand(self.measured.v, self.measured.delta))
+
+    def set_foreign_commander(self, who: str) -> None:
+        """Another node publishes `drive_command` (the node reads the graph); '' when gone.
+
+        The truck is not under this controller's command while it lasts: stop and say so.
+        """
+        if who:
+            self._raise(FOREIGN, f'foreign commander: {who}')
+        else:
+            self.faults.pop(FOREIGN, None)
+
+    def accept_pose(self) -> None:
+        """An operator re-localised the truck: take the next fix as its pose."""
+        self.pose_check.accept()
 
     def _interval(self, now: float, stamp_ns: int | None) -> float | None:
         """Seconds since the previous pose: by stamps where both have one, else by arrival."""
@@ -167,33 +266,51 @@ class Supervisor:
             return None
         return now - self._last_pose_time
 
-    def _jumped(self, pose: Pose2D, now: float) -> bool:
-        if self._last_pose is None or self._last_pose_time is None:
-            return False
-        dt = max(now - self._last_pose_time, 0.0)
-        reach = (self.controller.config.limits.v_max * dt * 1.5 + self.config.jump_margin)
-        return math.hypot(pose.x - self._last_pose.x, pose.y - self._last_pose.y) > reach
+    @staticmethod
+    def _stale(last: float | None, now: float, timeout: float) -> bool:
+        return last is not None and now - last > timeout
+
+    def _check_feedback(self, now: float) -> None:
+        """No feedback while there is a goal (or since it stopped) is a fault."""
+        timeout = self.config.feedback_timeout
+        if self._last_feedback_time is None and self.controller.goal is None:
+            return                        # nothing heard and nothing to do: no fault
+        stale = self._last_feedback_time is None or now - self._last_feedback_time > timeout
+        if stale and self._raise(STALE_FEEDBACK,
+                                 f'stale feedback: no drive_feedback for more than {timeout:g} s'):
+            self.pose_check.distrust()
 
     def on_tick(self, now: float) -> DriveCommand | None:
-        """Called periodically: a stop command while poses are stale, else None."""
-        stale = (self._last_pose_time is None
-                 or now - self._last_pose_time > self.config.pose_timeout)
-        if not stale:
-            return None
+        """Called periodically: a stop command while poses or feedback are stale, else None."""
+        timeout = self.config.pose_timeout
         if self._last_pose_time is None and self.controller.goal is None:
             return None                   # nothing heard yet and nothing to do: no fault
-        return self._stop(f'stale pose: none for more than {self.config.pose_timeout:g} s')
+        if self._last_pose_time is None or now - self._last_pose_time > timeout:
+            self._raise(STALE_POSE, f'stale pose: none for more than {timeout:g} s')
+        self._check_feedback(now)
+        if self.faults.keys() & {STALE_POSE, STALE_FEEDBACK, TRACKING, FOREIGN}:
+            return self._stop(now)
+        return None
 
-    def _stop(self, fault: str) -> DriveCommand:
-        self.fault = fault
-        return self.controller.fault()
+    def _raise(self, kind: str, message: str) -> bool:
+        """Record a fault; True when it is new."""
+        new = kind not in self.faults
+        self.faults[kind] = message
+        self.faults_seen += new
+        return new
+
+    def _stop(self, now: float) -> DriveCommand:
+        """One command of the controlled stop, over the time since the last command."""
+        dt = None if self._last_command_time is None else now - self._last_command_time
+        self._last_command_time = now
+        return self.controller.fault(dt)
 
     # --- status ------------------------------------------------------------------------
 
     def report(self) -> Report:
         """The controller's state for the status topic."""
         c = self.controller
-        mode = Mode.STOPPED.value if self.fault else c.mode.value
+        mode = Mode.STOPPED.value if self.faults else c.mode.value
         rho, alpha, phi, heading = self._nav
         return Report(mode=mode, fault=self.fault, goal=c.goal, command=c.command, rho=rho,
                       alpha=alpha, phi=phi, distance_error=rho, heading_error=heading)

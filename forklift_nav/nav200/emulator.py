@@ -32,7 +32,7 @@ import time
 from typing import Self
 
 from forklift_nav import nav200
-from forklift_nav.core.geometry import Pose2D
+from forklift_nav.core.geometry import Pose2D, wrap_angle
 from forklift_nav.nav200 import CorruptFrame, Position, Telegram
 from forklift_nav.ports.pty_device import PtyDevice
 
@@ -85,10 +85,12 @@ class Nav200Emulator:
     """A NAV200 on a pty; `path` is the port a driver opens. Serves in a background thread.
 
     `mount` is the scanner head's (x, y, yaw) in the truck frame at O_b, as the driver's
-    `mount_x/mount_y/mount_yaw`. `quality` and `reflectors` are what each fix reports and can be
-    changed at any time. `strict` refuses to switch between two non-standby modes (the real
-    device may or may not: *uncertain*). `scan_period` > 0 answers position requests at the
-    next scan boundary (e.g. 0.125 s) instead of at once. `log` gets a line per telegram.
+    `mount_x/mount_y/mount_yaw`. `quality` and `reflectors` are what each fix reports, `frozen`
+    answers with the last fix bit for bit, `offset` (dx, dy, dtheta) is added to the head's pose
+    in the layer frame (fault drills); all can be changed at any time. `strict` refuses to
+    switch between two non-standby modes (the real device may or may not: *uncertain*).
+    `scan_period` > 0 answers position requests at the next scan boundary (e.g. 0.125 s)
+    instead of at once. `log` gets a line per telegram.
     """
 
     def __init__(self, pose_source: PoseSource, link_path: str | None = None,
@@ -105,6 +107,8 @@ class Nav200Emulator:
         self.mount = Pose2D(*(float(v) for v in mount))
         self.quality = quality
         self.reflectors = reflectors
+        self.frozen, self.offset = False, Pose2D(0.0, 0.0, 0.0)
+        self._last_fix: tuple[Pose2D, Position] | None = None
         self.strict = strict
         self.scan_period = scan_period
         self.layers = frozenset(layers)
@@ -332,13 +336,17 @@ class Nav200Emulator:
 
     def _fix(self, quality: int | None) -> tuple[Pose2D, Position]:
         """Read the pose source and build the fix; a failing source gives "no position"."""
+        if self.frozen and self._last_fix is not None and quality is None:
+            return self._last_fix  # the same Position encodes to the same bytes
         quality = self.quality if quality is None else quality
         try:
             truck = Pose2D(*(float(v) for v in self.pose_source()))
-            scanner = nav200.scanner_pose(truck, self.mount)
-            position = Position(scanner.x, scanner.y, scanner.theta, quality, self.reflectors)
+            head, (dx, dy, dtheta) = nav200.scanner_pose(truck, self.mount), self.offset
+            position = Position(head.x + dx, head.y + dy, wrap_angle(head.theta + dtheta),
+                                quality, self.reflectors)
             if position.is_valid:
                 nav200.position_reply(position)  # raises if it does not fit the telegram
+                self._last_fix = truck, position
                 return truck, position
         except Exception as exc:
             self.source_errors += 1
@@ -406,9 +414,8 @@ class Nav200Emulator:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Command line: serve a fixed pose until Ctrl-C (or SIGTERM)."""
-    parser = argparse.ArgumentParser(
-        prog='python -m forklift_nav.nav200_emulator',
-        description='Emulate a SICK NAV200 on a pseudo-terminal.')
+    parser = argparse.ArgumentParser(prog='python -m forklift_nav.nav200_emulator',
+                                     description='Emulate a SICK NAV200 on a pseudo-terminal.')
     parser.add_argument('--link', default='/tmp/nav200',
                         help='symlink to create for the port (default %(default)s)')
     parser.add_argument('--pose', nargs=3, type=float, default=(0.0, 0.0, 0.0),

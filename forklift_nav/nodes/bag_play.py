@@ -44,6 +44,7 @@ from rosbags.rosbag2 import Reader
 from rosgraph_msgs.msg import Clock
 
 from forklift_nav.bags import BagError, message_class, open_bag, playback_qos, read_messages
+from forklift_nav.ros.node_main import init
 from forklift_nav.ros.qos import to_ros_qos
 from forklift_nav.tools.cli import OneLineParser
 
@@ -214,7 +215,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f'bag_play: error: {exc}', file=sys.stderr)
         return 2
     # Ctrl-C and SIGTERM stop the loop below; the context stays up until we are done.
-    rclpy.init(args=['bag_play', *ros_args], signal_handler_options=SignalHandlerOptions.NO)
+    init(['bag_play', *ros_args], signal_handler_options=SignalHandlerOptions.NO)
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, signal.default_int_handler)
     node = rclpy.create_node('bag_play')

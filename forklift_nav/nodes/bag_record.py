@@ -5,7 +5,7 @@ MCAP by default, Jazzy type definitions), where there is no `ros2 bag record`:
 
 - Topics are named as for any node: relative names resolve under the node's namespace
   (`--ros-args -r __ns:=/truck1` records `/truck1/pose`), remaps apply. The default set is
-  the truck's: pose, goal_pose, drive_command, drive_feedback, sim/true_pose,
+  the truck's: pose, goal_pose, drive_command, drive_feedback, odom, sim/true_pose,
   controller_status and /diagnostics.
 - A topic is subscribed once a publisher of it is in the graph (so a late node is recorded
   from when it starts), with its type from the graph, and recorded with the QoS profiles its
@@ -51,7 +51,7 @@ from forklift_nav.ros.node_main import run_node
 from forklift_nav.ros.qos import to_bag_qos, to_ros_qos
 from forklift_nav.tools.cli import OneLineParser
 
-DEFAULT_TOPICS = ('pose', 'goal_pose', 'drive_command', 'drive_feedback', 'sim/true_pose',
+DEFAULT_TOPICS = ('pose', 'goal_pose', 'drive_command', 'drive_feedback', 'odom', 'sim/true_pose',
                   'controller_status', '/diagnostics')
 DEPTH = 100          # subscription history: 1 s of a 100 Hz topic if the executor stalls
 POLL_PERIOD = 0.1    # [s] graph polling for topics not yet recorded, as rosbag2's default

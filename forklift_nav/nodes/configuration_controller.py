@@ -2,6 +2,9 @@
 
 Topics (relative, so the node runs under a namespace):
 - `pose` (geometry_msgs/PoseStamped, sensor-data QoS): the NAV200 driver's O_b pose;
+- `drive_feedback` (sensor_msgs/JointState, reliable): the PLC bridge's measured wheel speed,
+  steering angle and wheel angle, from which the node dead-reckons `odom` and checks every
+  pose (`core.supervisor`);
 - `goal_pose` (geometry_msgs/PoseStamped, reliable, volatile, as rviz2's "2D Goal Pose");
   an empty frame_id cancels;
 - `drive_command` (sensor_msgs/JointState, reliable): steering joint position = delta_d [rad],
@@ -9,7 +12,16 @@ Topics (relative, so the node runs under a namespace):
   it answers (or the time of a stop);
 - `controller_status` (diagnostic_msgs/DiagnosticStatus): mode, rho, alpha, phi, v_d,
   delta_d and the errors to the goal, readable with a plain echo;
-- `/diagnostics` at 1 Hz; service `~/cancel` (std_srvs/Trigger) stops the truck.
+- `odom` (nav_msgs/Odometry, frame `odom`, child `base_link` = O_b, REP-105): the wheel
+  odometry, at every feedback sample;
+- `/diagnostics` at 1 Hz and at once on a change of level; service `~/cancel`
+  (std_srvs/Trigger) stops the truck; `~/accept_pose` (std_srvs/Trigger) takes the next fix as
+  the truck's pose after an operator has checked it (a fault that the fixes and the wheels
+  disagree is otherwise never cleared by a persistent offset).
+The stale-pose and stale-feedback checks run on the steady clock, so `use_sim_time` changes
+the stamps, never whether the checks run. Who publishes is read from the graph
+(`ros.publisher_check`): another publisher of `drive_command` stops the truck as a fault, and a
+goal is refused while `goal_pose` has a publisher that is not in `goal_senders` (when set).
 Every gain, limit and tolerance is a parameter; changes that break Section 4's condition (or
 any other check of `ControllerConfig`) are refused with the reason, and the old values stay.
 """
@@ -20,6 +32,9 @@ from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Odometry
+from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data, QoSProfile
@@ -28,16 +43,27 @@ from std_srvs.srv import Trigger
 
 from forklift_nav.core.control_laws import DriveCommand
 from forklift_nav.core.controller import ControllerConfig
-from forklift_nav.core.drive_joints import DriveJoints
+from forklift_nav.core.drive_joints import DriveJoints, JointStateRefused
 from forklift_nav.core.health import ERROR, HealthReport, OK, WARN
 from forklift_nav.core.parameters import CONTROLLER
 from forklift_nav.core.supervisor import Report, Supervisor, SupervisorConfig
 from forklift_nav.ros import diagnostics
-from forklift_nav.ros.messages import drive_command_message
+from forklift_nav.ros.messages import (
+    drive_command_message,
+    odometry_message,
+    read_drive_feedback,
+)
 from forklift_nav.ros.node_main import run_node
 from forklift_nav.ros.parameters import declare, ParameterGuard
+from forklift_nav.ros.publisher_check import (
+    CommanderCheck,
+    describe,
+    foreign_publishers,
+    graph_publishers,
+)
 
 LEVELS = {'ok': OK, 'warn': WARN, 'error': ERROR}
+LAST_WORDS_TIMEOUT = 0.5    # [s] for the readers to acknowledge the last zero command
 
 
 class ConfigurationControllerNode(Node):
@@ -50,13 +76,25 @@ class ConfigurationControllerNode(Node):
         self._joints = DriveJoints.from_params(values)
         self._guard = ParameterGuard(self, CONTROLLER, values, self._check, self._apply)
         self._last_refusal = ''
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
 
         self._command_pub = self.create_publisher(JointState, 'drive_command', 10)
         self._status_pub = self.create_publisher(DiagnosticStatus, 'controller_status', 10)
+        self._odom_pub = self.create_publisher(Odometry, 'odom', 10)
         self.create_subscription(PoseStamped, 'pose', self._on_pose, qos_profile_sensor_data)
         self.create_subscription(PoseStamped, 'goal_pose', self._on_goal, QoSProfile(depth=10))
+        self.create_subscription(JointState, 'drive_feedback', self._on_feedback,
+                                 QoSProfile(depth=10))
+        self._commanders = CommanderCheck(
+            lambda: graph_publishers(self, self._command_pub.topic_name),
+            self._command_pub.topic_name, self.get_fully_qualified_name())
+        self._goal_topic = self.resolve_topic_name('goal_pose')
         self.create_service(Trigger, '~/cancel', self._on_cancel)
-        self.create_timer(self._params['period'], self._on_tick)
+        self.create_service(Trigger, '~/accept_pose', self._on_accept_pose)
+        # The timeouts are checked at every feedback sample (25 Hz) and, should everything go
+        # quiet, by one timer at T that also reads the graph: each wake-up of an rclpy node
+        # costs more than the checks themselves.
+        self.create_timer(self._params['period'], self._on_tick, clock=self._steady)
         self._diagnostics = diagnostics.DiagnosticsPublisher(self, self._diagnostic_report)
         self.get_logger().info(
             f"{self._params['law']} law, k_v1={self._params['k_v1']}, "
@@ -83,12 +121,32 @@ class ConfigurationControllerNode(Node):
     # --- messages ------------------------------------------------------------------------
 
     def _now(self) -> float:
-        return self.get_clock().now().nanoseconds * 1e-9
+        """Steady seconds: what the timeouts are measured in."""
+        return self._steady.now().nanoseconds * 1e-9
+
+    def _check_commanders(self) -> None:
+        """Is this node the only publisher of drive_command? Else stop, as a fault."""
+        verdict = self._commanders.check(message=False)
+        self.supervisor.set_foreign_commander('' if verdict.accept or verdict.pending
+                                              else verdict.reason)
+
+    def _foreign_goal_senders(self) -> str:
+        allowed = [n.strip() for n in self._params['goal_senders'].split(',') if n.strip()]
+        if not allowed:
+            return ''
+        foreign = foreign_publishers(graph_publishers(self, self._goal_topic), allowed)
+        return ', '.join(describe(p) for p in foreign)
 
     def _on_goal(self, msg: PoseStamped) -> None:
         p, q = msg.pose.position, msg.pose.orientation
-        accepted, why = self.supervisor.on_goal(msg.header.frame_id, (p.x, p.y, p.z),
-                                                (q.x, q.y, q.z, q.w))
+        foreign = self._foreign_goal_senders()
+        if foreign:
+            accepted, why = False, self.supervisor.refuse_goal(
+                f'goal refused: {self._goal_topic} has publishers not in goal_senders: '
+                f'{foreign}')
+        else:
+            accepted, why = self.supervisor.on_goal(msg.header.frame_id, (p.x, p.y, p.z),
+                                                    (q.x, q.y, q.z, q.w))
         if accepted:
             self.get_logger().info(why)
         else:
@@ -98,7 +156,7 @@ class ConfigurationControllerNode(Node):
 
     def _on_pose(self, msg: PoseStamped) -> None:
         p, q, t = msg.pose.position, msg.pose.orientation, msg.header.stamp
-        had_fault = self.supervisor.fault
+        had_fault = dict(self.supervisor.faults)
         stamp_ns = t.sec * 10**9 + t.nanosec
         command = self.supervisor.on_pose(msg.header.frame_id, p.x, p.y,
                                           (q.x, q.y, q.z, q.w), self._now(), stamp_ns or None)
@@ -113,20 +171,54 @@ class ConfigurationControllerNode(Node):
         self._publish_command(command, stamp)
         self._publish_status()
 
+    def _on_feedback(self, msg: JointState) -> None:
+        try:
+            state = read_drive_feedback(self._joints, msg)
+        except JointStateRefused as refusal:
+            self.get_logger().warning(f'drive_feedback refused: {refusal}',
+                                      throttle_duration_sec=5.0)
+            return
+        t = msg.header.stamp
+        stamp_ns = t.sec * 10**9 + t.nanosec or self.get_clock().now().nanoseconds
+        had_fault = dict(self.supervisor.faults)
+        sample = self.supervisor.on_feedback(state, stamp_ns, self._now())
+        self._log_fault_change(had_fault)
+        if sample is None:
+            self.get_logger().warning('drive_feedback refused: no finite wheel angle',
+                                      throttle_duration_sec=5.0)
+            return
+        self._odom_pub.publish(odometry_message(
+            sample, self.supervisor.controller.config.wheelbase, msg.header.stamp))
+        self._check_timeouts()
+
     def _on_tick(self) -> None:
-        had_fault = self.supervisor.fault
+        had_fault = dict(self.supervisor.faults)
+        self._check_commanders()
+        self._log_fault_change(had_fault)
+        self._check_timeouts()
+
+    def _check_timeouts(self) -> None:
+        """Stale poses or feedback: the stop command, at once."""
+        had_fault = dict(self.supervisor.faults)
         command = self.supervisor.on_tick(self._now())
+        self._log_fault_change(had_fault)
         if command is not None:
-            self._log_fault_change(had_fault)
             self._publish_command(command, self.get_clock().now().to_msg())
             self._publish_status()
 
-    def _log_fault_change(self, before: str) -> None:
-        after = self.supervisor.fault
-        if after and after.split(':')[0] != before.split(':')[0]:
-            self.get_logger().error(f'stopping the truck: {after}')
-        elif before and not after:
-            self.get_logger().info(f'fault cleared ({before.split(":")[0]}), driving on')
+    def _log_fault_change(self, before: dict[str, str]) -> None:
+        """Log each kind of fault that starts, and the end of the last; tell it at once.
+
+        The status and /diagnostics go out now, not at their next period.
+        """
+        after = self.supervisor.faults
+        for kind in after.keys() - before.keys():
+            self.get_logger().error(f'stopping the truck: {after[kind]}')
+        if before and not after:
+            self.get_logger().info(f'fault cleared ({", ".join(before)}), driving on')
+        if after.keys() != before.keys():
+            self._publish_status()
+            self._diagnostics.publish()
 
     def _on_cancel(self, _request: Trigger.Request,
                    response: Trigger.Response) -> Trigger.Response:
@@ -134,6 +226,13 @@ class ConfigurationControllerNode(Node):
         self.get_logger().info('goal cancelled by ~/cancel')
         self._publish_status()
         response.success, response.message = True, 'goal cancelled, truck stopping'
+        return response
+
+    def _on_accept_pose(self, _request: Trigger.Request,
+                        response: Trigger.Response) -> Trigger.Response:
+        self.supervisor.accept_pose()
+        self.get_logger().warning('~/accept_pose: the next NAV200 fix is taken as the pose')
+        response.success, response.message = True, 'the next fix is taken as the pose'
         return response
 
     def _publish_command(self, command: DriveCommand, stamp: Any) -> None:
@@ -158,7 +257,11 @@ class ConfigurationControllerNode(Node):
                     'goal_x': goal[0], 'goal_y': goal[1], 'goal_theta': goal[2],
                     'direction_flips': sup.controller.direction_flips,
                     'goals_accepted': sup.goals_accepted, 'goals_refused': sup.goals_refused,
-                    'poses_refused': sup.poses_refused, 'last_refusal': sup.last_refusal})
+                    'poses_refused': sup.poses_refused, 'last_refusal': sup.last_refusal,
+                    'feedback_refused': sup.feedback_refused,
+                    'faults': '; '.join(sup.faults.values()), 'faults_seen': sup.faults_seen,
+                    'pose_disagreement': sup.pose_check.disagreement,
+                    'pose_trusted': sup.pose_check.trusted})
 
     def _publish_status(self) -> None:
         self._status_pub.publish(diagnostics.to_message(self._status(), self.get_name()))
@@ -167,10 +270,15 @@ class ConfigurationControllerNode(Node):
         return [self._status()]
 
     def stop_truck(self) -> None:
-        """Last words on shutdown: a zero-speed command."""
+        """Last words on shutdown: a zero-speed command, held until its readers have it.
+
+        Over UDP a message published just before the process ends can be lost with it; the
+        bridge would stop anyway (its command timeout), but a zero it has is a clean stop.
+        """
         self.supervisor.cancel()
         self._publish_command(DriveCommand(0.0, self.supervisor.controller.command.delta),
                               self.get_clock().now().to_msg())
+        self._command_pub.wait_for_all_acked(Duration(seconds=LAST_WORDS_TIMEOUT))
 
 
 def main(args: list[str] | None = None) -> int:

@@ -52,7 +52,8 @@ class Nav200Driver(Node):
         if p['use_speed_input']:
             self.create_subscription(JointState, 'drive_feedback', self._on_feedback,
                                      qos_profile_sensor_data)
-        self._diagnostics = DiagnosticsPublisher(self, self._report, period=1.0)
+        self._diagnostics = DiagnosticsPublisher(self, self._report, period=1.0,
+                                                 watch=self._report)
         self.get_logger().info(f'NAV200 on {p["port"]} at {p["baudrate"]} baud, '
                                f'{p["rate"]:g} Hz, publishing {publisher.topic_name}')
         self._session.start()

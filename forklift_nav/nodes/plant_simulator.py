@@ -10,19 +10,28 @@ Two modes (parameter `mode`):
   takes `drive_command` (as the bridge would, with its command timeout), publishes
   `drive_feedback`, and publishes `/clock`, `time_scale` times faster than real time, for nodes
   run with `use_sim_time:=true`.
-Both publish the true pose of O_b on `sim/true_pose` for evaluation. In hardware mode the
-services `~/nav200_connected` and `~/plc_connected` (std_srvs/SetBool) pull and plug back the
-emulated serial cables, for fault drills.
+Both publish the true pose of O_b on `sim/true_pose` for evaluation, and on `sim/true_odom`
+(nav_msgs/Odometry, `map` -> `base_link`) with the twist of O_b in the body frame, the mean of
+the model's last step, stamped with the body's own time (the node clock at start plus the
+simulated seconds since; /clock's time in direct mode): speeds and accelerations come from the
+model, not from differentiated, jittered samples. For fault drills (`bringup --drill`), in
+hardware mode the services `~/nav200_connected` and `~/plc_connected` (std_srvs/SetBool) pull
+and plug back the emulated serial cables, and the run-time parameters `drill.pose_freeze` and
+`drill.pose_offset_{x,y,theta}` freeze or offset what the NAV200 emulator reports.
 """
 from __future__ import annotations
 
+import math
 from pathlib import Path
 import threading
 import time
+from typing import Any
 
 from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Odometry
 import numpy as np
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_system_default, QoSProfile
 from rclpy.time import Time
 from rosgraph_msgs.msg import Clock
@@ -37,8 +46,8 @@ from forklift_nav.plc.emulator import PlcEmulator
 from forklift_nav.ros import diagnostics
 from forklift_nav.ros.messages import drive_feedback_message, pose_message, read_drive_command
 from forklift_nav.ros.node_main import run_node
-from forklift_nav.ros.parameters import declare
-from forklift_nav.sim.parameters import PLANT_SIMULATOR
+from forklift_nav.ros.parameters import declare, ParameterGuard
+from forklift_nav.sim.parameters import DRILL, PLANT_SIMULATOR
 from forklift_nav.sim.plant import Actuators, Body, PlantParams
 
 
@@ -48,6 +57,7 @@ class PlantSimulator(Node):
     def __init__(self) -> None:
         super().__init__(PLANT_SIMULATOR.node)
         p = declare(self, PLANT_SIMULATOR)
+        self._check(p)
         self.p = p
         self._joints = DriveJoints.from_params(p)
         self.plant = PlantParams.from_params(p)
@@ -56,7 +66,13 @@ class PlantSimulator(Node):
                          float(p['start.theta']), slip=bool(p['slip']))
         self._lock = threading.Lock()
         self._rng = np.random.default_rng(int(p['seed']))
+        # The body's own time and its twist in the body frame over the last step.
+        self._body_epoch_ns = 0 if p['mode'] == 'direct' else self.get_clock().now().nanoseconds
+        self._body_ns = 0
+        self._twist = (0.0, 0.0, 0.0)
         self._true_pub = self.create_publisher(PoseStamped, 'sim/true_pose',
+                                               qos_profile_system_default)
+        self._odom_pub = self.create_publisher(Odometry, 'sim/true_odom',
                                                qos_profile_system_default)
         self.nav200: Nav200Emulator | None = None
         self.plc: PlcEmulator | None = None
@@ -65,7 +81,30 @@ class PlantSimulator(Node):
         else:
             self._start_direct()
         self.create_timer(1.0 / p['true_pose_rate'], self._publish_true_pose)
+        self._guard = ParameterGuard(self, PLANT_SIMULATOR, p, self._check, self._apply)
         self._diagnostics = diagnostics.DiagnosticsPublisher(self, self._report)
+
+    # --- fault drills ------------------------------------------------------------------
+
+    @staticmethod
+    def _check(p: dict[str, Any]) -> None:
+        """Refuse drill values in direct mode: they act on the NAV200 emulator."""
+        if p['mode'] != 'hardware' and any(p[d.name] != d.default for d in DRILL):
+            raise ValueError('the drill.* parameters act on the NAV200 emulator: hardware '
+                             'mode only')
+
+    def _apply(self, values: dict[str, Any], changes: list[Parameter] | None = None) -> None:
+        if self.nav200 is None:
+            return
+        self.nav200.frozen = bool(values['drill.pose_freeze'])
+        self.nav200.offset = Pose2D(values['drill.pose_offset_x'],
+                                    values['drill.pose_offset_y'],
+                                    values['drill.pose_offset_theta'])
+        if changes:
+            self.get_logger().warning(
+                f'drill: NAV200 {"frozen" if self.nav200.frozen else "live"}, offset '
+                f'({self.nav200.offset.x:g} m, {self.nav200.offset.y:g} m, '
+                f'{self.nav200.offset.theta:g} rad)')
 
     # --- hardware mode -----------------------------------------------------------------
 
@@ -78,6 +117,7 @@ class PlantSimulator(Node):
         self.nav200 = Nav200Emulator(self.measure, link_path=p['nav200_link'],
                                      mount=(p['mount_x'], p['mount_y'], p['mount_yaw']),
                                      seed=int(p['seed'])).start()
+        self._apply(p)
         self.create_service(SetBool, '~/nav200_connected', self._on_nav200_cable)
         self.create_service(SetBool, '~/plc_connected', self._on_plc_cable)
         self.get_logger().info(
@@ -104,7 +144,16 @@ class PlantSimulator(Node):
     def _advance(self, v: float, delta: float, h: float) -> None:
         """The PLC emulator's hook: move the body with the wheel's mean (v, delta) over h."""
         with self._lock:
-            self.body.advance(v, delta, h)
+            b = self.body
+            x, y, theta = b.x, b.y, b.theta
+            b.advance(v, delta, h)
+            # The step's mean velocity, in the body frame at the step's mean heading: exactly
+            # the model's motion, whatever the wall-clock timing of the steps.
+            mid = 0.5 * (theta + b.theta)
+            vx, vy = (b.x - x) / h, (b.y - y) / h
+            self._twist = (math.cos(mid) * vx + math.sin(mid) * vy,
+                           -math.sin(mid) * vx + math.cos(mid) * vy, (b.theta - theta) / h)
+            self._body_ns += round(h * 1e9)
 
     def true_pose(self) -> Pose2D:
         """The pose of O_b now."""
@@ -185,7 +234,16 @@ class PlantSimulator(Node):
         return pose_message(pose, 'map', self._stamp())
 
     def _publish_true_pose(self) -> None:
-        self._true_pub.publish(self._pose_message(self.true_pose()))
+        with self._lock:
+            pose = Pose2D(self.body.x, self.body.y, self.body.theta)
+            twist, body_ns = self._twist, self._body_epoch_ns + self._body_ns
+        self._true_pub.publish(self._pose_message(pose))
+        stamped = pose_message(pose, 'map', Time(nanoseconds=body_ns).to_msg())
+        odom = Odometry(header=stamped.header, child_frame_id='base_link')
+        odom.pose.pose = stamped.pose
+        t = odom.twist.twist
+        t.linear.x, t.linear.y, t.angular.z = twist
+        self._odom_pub.publish(odom)
 
     def _report(self) -> list[HealthReport]:
         pose = self.true_pose()

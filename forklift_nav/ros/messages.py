@@ -5,12 +5,21 @@ The convention itself (which joint, which field, NaN where unused) is
 """
 from __future__ import annotations
 
+import math
+
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 
 from forklift_nav.core.drive_joints import DriveJoints, DriveState
 from forklift_nav.core.geometry import Pose2D, quaternion_to_yaw, yaw_to_quaternion
+from forklift_nav.core.odometry import OdometrySample
+
+# Covariances of `odom`: the wheel's speed is good to a few mm/s, its slip (Section 5.1) turns
+# the velocity of O_b by up to 0.1 rad, i.e. 10 % of the speed across it.
+SPEED_VARIANCE = 1e-4          # [(m/s)^2] along the truck
+SLIP_FRACTION = 0.1
 
 
 def pose_message(pose: Pose2D, frame_id: str, stamp: Time) -> PoseStamped:
@@ -58,3 +67,24 @@ def drive_feedback_message(joints: DriveJoints, state: DriveState, stamp: Time) 
 def read_drive_feedback(joints: DriveJoints, msg: JointState) -> DriveState:
     """The `DriveState` of a `drive_feedback` message, or `JointStateRefused`."""
     return joints.read_feedback(msg.name, msg.position, msg.velocity, msg.effort)
+
+
+def odometry_message(sample: OdometrySample, wheelbase: float, stamp: Time,
+                     frame_id: str = 'odom', child_frame_id: str = 'base_link') -> Odometry:
+    """`odom` (REP-105): the dead-reckoned pose of O_b and its velocity in `base_link`."""
+    msg = Odometry()
+    msg.header.stamp = stamp
+    msg.header.frame_id, msg.child_frame_id = frame_id, child_frame_id
+    msg.pose.pose = pose_message(sample.pose, frame_id, stamp).pose
+    speed = sample.v * math.cos(sample.delta)                                   # (16)-(17)
+    msg.twist.twist.linear.x = speed
+    msg.twist.twist.angular.z = -sample.v * math.sin(sample.delta) / wheelbase  # (18)
+    across = (SLIP_FRACTION * speed) ** 2
+    msg.twist.covariance[0], msg.twist.covariance[7] = SPEED_VARIANCE, across
+    msg.twist.covariance[35] = SPEED_VARIANCE / wheelbase ** 2
+    # Planar: z, roll and pitch are known to be 0; x, y and yaw drift without bound (no
+    # absolute reference), so a fusing filter must not trust them over the NAV200's fixes.
+    for i, variance in zip((0, 7, 14, 21, 28, 35), (1e3, 1e3, 1e-9, 1e-9, 1e-9, 1e3),
+                           strict=True):
+        msg.pose.covariance[i] = variance
+    return msg

@@ -6,13 +6,21 @@ handler inside rclpy's C++ calls can come out as a RuntimeError instead of Keybo
 So SIGINT and SIGTERM only set a flag here; the spin loop sees it within 0.1 s, the node says
 what it must while the context is still up, and then everything is torn down. A node that
 cannot start (a bad parameter) is reported in one fatal log line and exit code 1.
+
+`init` is rclpy.init with the transport this package's processes use: Fast DDS over UDP on
+the loopback and the network, not its shared-memory transport. With shared memory a publish
+from Python blocked now and then for 0.2-0.4 s (once or twice a minute on the simulated graph,
+more often while a node joins) with the GIL held, so every thread of the process stood: the
+PLC emulator missed its feedback, the NAV200 its fixes, and the checks rightly stopped the
+truck. Over UDP, none in 150 s. An explicit `FASTDDS_BUILTIN_TRANSPORTS` is respected.
 """
 from __future__ import annotations
 
 from collections.abc import Callable
+import os
 import signal
 import threading
-from typing import TypeVar
+from typing import Any, TypeVar
 
 import rclpy
 from rclpy.exceptions import ParameterException
@@ -21,6 +29,13 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 N = TypeVar('N', bound=Node)
+TRANSPORTS = 'UDPv4'     # Fast DDS's builtin transports for our processes (see above)
+
+
+def init(args: list[str] | None = None, **options: Any) -> None:
+    """rclpy.init, with Fast DDS on `TRANSPORTS` unless the environment says otherwise."""
+    os.environ.setdefault('FASTDDS_BUILTIN_TRANSPORTS', TRANSPORTS)
+    rclpy.init(args=args, **options)
 
 
 def stop_on_signals() -> threading.Event:
@@ -37,7 +52,7 @@ def run_node(make_node: Callable[[], N], args: list[str] | None = None,
 
     Returns the process exit code: 0 after a clean stop, 1 if the node could not start.
     """
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    init(args, signal_handler_options=SignalHandlerOptions.NO)
     stop = stop_on_signals()
     node = None
     try:

@@ -4,7 +4,10 @@ Every truck has its own controller (ours or a peer's, as `scenario.make_controll
 them) and its own noise; the plants of all trucks step in one `Truck` batch. A run counts as
 reached when its TRUE pose is within the tolerance at the end, and its time to goal is when it
 entered the tolerance for the last time, so controllers without a "reached" state (the bare
-laws, the peers) are judged alike.
+laws, the peers) are judged alike. `supervised=True` puts each of our controllers behind the
+node's `core.supervisor.Supervisor`, fed with the PLC's feedback every `FEEDBACK_PERIOD` and the
+stamped poses, so that a batch shows the checks raise no fault on honest, noisy, slipping
+drives (`faults` counts them).
 """
 from __future__ import annotations
 
@@ -16,9 +19,14 @@ from typing import Any
 import numpy as np
 
 from forklift_nav.core.controller import Mode
-from forklift_nav.core.geometry import Pose2D
+from forklift_nav.core.drive_joints import DriveState
+from forklift_nav.core.geometry import Pose2D, yaw_to_quaternion
+from forklift_nav.core.parameters import CONTROLLER
+from forklift_nav.core.supervisor import Supervisor, SupervisorConfig
 from forklift_nav.sim.plant import PlantParams, Truck
 from forklift_nav.sim.scenario import make_controller, SWITCH_DEADBAND
+
+FEEDBACK_PERIOD = 0.04   # [s] the PLC's feedback frames (docs/plc-protocol.md, PLC-5)
 
 Case = tuple[tuple[float, float, float], tuple[float, float, float]]
 
@@ -43,6 +51,7 @@ class BatchResult:
     time_to_goal: np.ndarray          # NaN where not reached
     path_length: np.ndarray
     direction_switches: np.ndarray
+    faults: np.ndarray                # faults the supervisor raised (0 when not supervised)
 
     def reached(self, xy_tolerance: float, yaw_tolerance: float) -> np.ndarray:
         """True where the final true pose is within both tolerances."""
@@ -53,18 +62,26 @@ class BatchResult:
 def run_batch(cases: Sequence[Case], *, law: str = 'robust', duration: float = 60.0,
               noise: bool = True, slip: bool = True, seed: int = 0,
               xy_tolerance: float = 0.02, yaw_tolerance: float = 0.01,
-              plant: PlantParams | None = None, **overrides: Any) -> BatchResult:
+              plant: PlantParams | None = None, supervised: bool = False,
+              **overrides: Any) -> BatchResult:
     """Simulate every case for `duration` seconds; `overrides` go to the controllers."""
     plant = plant or PlantParams.from_config()
     first = make_controller(law, **overrides)
     controllers = [first] + [type(first)(first.config) for _ in cases[1:]]
     period = controllers[0].config.gains.period
     inner = round(period * plant.inner_rate)
+    feedback_every = round(FEEDBACK_PERIOD * plant.inner_rate)
+    supervisors = ([Supervisor(c, SupervisorConfig.from_params(CONTROLLER.resolve()))
+                    for c in controllers] if supervised else [])
     starts = np.array([c[0] for c in cases], dtype=float)
     goals = np.array([c[1] for c in cases], dtype=float)
-    for controller, goal in zip(controllers, goals, strict=True):
-        controller.set_goal(Pose2D(*goal))
     truck = Truck(plant, tuple(starts.T), slip=slip, noise=noise, seed=seed)
+    for i, (controller, goal) in enumerate(zip(controllers, goals, strict=True)):
+        if supervised:
+            _feed(supervisors[i], truck, i, 0, 0.0)
+            supervisors[i].on_goal('map', (*goal[:2], 0.0), yaw_to_quaternion(goal[2]))
+        else:
+            controller.set_goal(Pose2D(*goal))
     n = len(cases)
     v_d, delta_d = np.zeros(n), np.zeros(n)
     path = np.zeros(n)
@@ -75,23 +92,41 @@ def run_batch(cases: Sequence[Case], *, law: str = 'robust', duration: float = 6
     for k in range(steps):
         xs, ys, thetas = truck.measure()
         for i, controller in enumerate(controllers):
-            if controller.mode is not Mode.REACHED:     # a reached goal holds its command
+            if supervised:
+                v_d[i], delta_d[i] = supervisors[i].on_pose(
+                    'map', xs[i], ys[i], yaw_to_quaternion(thetas[i]), k * period,
+                    round(k * period * 1e9))
+            elif controller.mode is not Mode.REACHED:   # a reached goal holds its command
                 v_d[i], delta_d[i] = controller.step(Pose2D(xs[i], ys[i], thetas[i])).command
         forward = v_d * np.cos(delta_d)
         sign = np.where(np.abs(forward) < SWITCH_DEADBAND, 0.0, np.sign(forward))
         switches += (sign != 0) & (last_sign != 0) & (sign != last_sign)
         last_sign = np.where(sign != 0, sign, last_sign)
-        for _ in range(inner):
+        for j in range(1, inner + 1):
             x0, y0 = truck.body.x, truck.body.y
             truck.step(v_d, delta_d)
             path += np.hypot(truck.body.x - x0, truck.body.y - y0)
+            if supervised and j % feedback_every == 0:
+                t = k * period + j / plant.inner_rate
+                for i, supervisor in enumerate(supervisors):
+                    _feed(supervisor, truck, i, round(t * 1e9), t)
         xy_error, yaw_error = _errors(truck, goals)
         inside = (xy_error <= xy_tolerance) & (yaw_error <= yaw_tolerance)
         entered = np.where(inside, np.where(np.isnan(entered), (k + 1) * period, entered),
                            np.nan)
     xy_error, yaw_error = _errors(truck, goals)
+    faults = np.array([s.faults_seen for s in supervisors] if supervised else np.zeros(n),
+                      dtype=int)
     return BatchResult(final_xy_error=xy_error, final_yaw_error=yaw_error,
-                       time_to_goal=entered, path_length=path, direction_switches=switches)
+                       time_to_goal=entered, path_length=path, direction_switches=switches,
+                       faults=faults)
+
+
+def _feed(supervisor: Supervisor, truck: Truck, i: int, stamp_ns: int, now: float) -> None:
+    """Truck i's drive state, as the PLC reports it, to its supervisor."""
+    a = truck.actuators
+    supervisor.on_feedback(DriveState(float(a.v[i]), float(a.delta[i]), 0.0,
+                                      float(a.wheel_angle[i])), stamp_ns, now)
 
 
 def _errors(truck: Truck, goals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

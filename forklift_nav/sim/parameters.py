@@ -2,7 +2,8 @@
 
 `PLANT` holds the physical values of the paper's Section 5.1 (and those it leaves out, with
 the reasons in `config/forklift_nav.yaml`); `PlantParams.from_config` reads them with the
-shared `truck.*` values. `PLANT_SIMULATOR` is the `plant_simulator` node's schema.
+shared `truck.*` values. `PLANT_SIMULATOR` is the `plant_simulator` node's schema; its `DRILL`
+values (fault drills) are the only ones a run can change.
 """
 from __future__ import annotations
 
@@ -48,8 +49,20 @@ PLANT = (
 )
 
 
-# Every value is read at start only: the simulated truck is built once.
-PLANT_SIMULATOR = Schema('plant_simulator', tuple(replace(p, read_only=True) for p in (
+# Switched at run time by `bringup --drill` (hardware mode: they act on the NAV200 emulator).
+DRILL = (
+    Param('drill.pose_freeze', False, 'hardware: the NAV200 answers with its last fix, bit for '
+          'bit'),
+    Param('drill.pose_offset_x', 0.0, 'hardware: added to the NAV200 x in the map frame', 'm',
+          -100.0, 100.0),
+    Param('drill.pose_offset_y', 0.0, 'hardware: added to the NAV200 y in the map frame', 'm',
+          -100.0, 100.0),
+    Param('drill.pose_offset_theta', 0.0, 'hardware: added to the NAV200 heading', 'rad',
+          -3.1416, 3.1416),
+)
+
+# Every other value is read at start only: the simulated truck is built once.
+PLANT_SIMULATOR = Schema('plant_simulator', (*(replace(p, read_only=True) for p in (
     Param('mode', 'hardware', 'hardware: NAV200 and PLC emulators on ptys; direct: topics and '
           '/clock', choices=('hardware', 'direct')),
     Param('start.x', 0.0, 'start pose of O_b', 'm', -1e6, 1e6),
@@ -63,7 +76,8 @@ PLANT_SIMULATOR = Schema('plant_simulator', tuple(replace(p, read_only=True) for
     Param('mount_x', 0.0, 'NAV200 head x from O_b, as the driver is told', 'm', -20.0, 20.0),
     Param('mount_y', 0.0, 'NAV200 head y from O_b', 'm', -20.0, 20.0),
     Param('mount_yaw', 0.0, 'NAV200 head yaw', 'rad', -3.1416, 3.1416),
-    Param('true_pose_rate', 20.0, 'rate of sim/true_pose', 'Hz', 0.1, 1000.0),
+    Param('true_pose_rate', 20.0, 'rate of sim/true_pose and sim/true_odom', 'Hz', 0.1,
+          1000.0),
     Param('time_scale', 1.0, 'direct mode: simulated seconds per wall second', '', 0.01, 1000.0),
     Param('pose_rate', 10.0, 'direct mode: rate of pose', 'Hz', 0.1, 100.0),
     Param('command_timeout', 0.3, 'direct mode: drive_command older than this: zero speed', 's',
@@ -71,4 +85,4 @@ PLANT_SIMULATOR = Schema('plant_simulator', tuple(replace(p, read_only=True) for
     *TRUCK,
     *JOINTS,
     *PLANT,
-)))
+)), *DRILL))

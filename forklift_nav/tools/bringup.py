@@ -2,6 +2,7 @@
 
     bringup [--params-file F] [--namespace NS] [--real] [--start X Y THETA]
             [--goal X Y THETA [--timeout S] [--plot FILE.png]] [--record DIR]
+            [--drill FILE.yaml [--drill-report FILE.json]]
 
 By default it starts `plant_simulator` (hardware mode: NAV200 and PLC emulators on ptys),
 `nav200_driver` and `plc_bridge` on those ptys, and `configuration_controller`; with `--real`
@@ -12,6 +13,10 @@ prints the final error (from `sim/true_pose` when simulated), optionally draws t
 stops; without it runs until Ctrl-C. Stopping is clean and in an order that leaves the truck
 commanded to zero: the controller first (it sends a zero-speed command), then the bridge (a
 last zero frame with enable off), then the recorder and the rest.
+
+With `--drill FILE.yaml` (simulated, with `--goal`) it injects the file's faults on time and
+prints their measured figures (`forklift_nav.tools.drill`, `drill_run`, `drill_figures`); a bad
+drill file is refused with one line and exit code 2 before any process starts.
 """
 from __future__ import annotations
 
@@ -20,6 +25,7 @@ from collections.abc import Sequence
 import contextlib
 from datetime import datetime
 import math
+import os
 from pathlib import Path
 import signal
 import subprocess
@@ -41,9 +47,17 @@ from forklift_nav.core.geometry import wrap_angle
 from forklift_nav.core.parameters import CONTROLLER
 from forklift_nav.params.params_file import default_params_file
 from forklift_nav.ros.messages import planar_pose, read_drive_command, read_drive_feedback
-from forklift_nav.ros.node_main import stop_on_signals
+from forklift_nav.ros.node_main import init, stop_on_signals
 from forklift_nav.sim.scenario import ScenarioResult, Trace
+from forklift_nav.tools.cli import OneLineParser
+from forklift_nav.tools.drill import Drill, DrillError, load_drill
+from forklift_nav.tools.drill_run import run_drill
 from forklift_nav.tools.send_goal import goal_message
+
+# What a drill may kill or pause: the graph's nodes but the truck (plant_simulator) and the
+# recorder (a restart would need a new bag).
+DRILL_NODES = ('nav200_driver', 'plc_bridge', 'configuration_controller')
+DRILL_TRUE_POSE_RATE = 50.0   # [Hz] sim/true_odom in a drill: 0.1 s acceleration windows
 
 
 def executables_dir() -> Path:
@@ -58,7 +72,7 @@ def executables_dir() -> Path:
 
 def build_parser() -> argparse.ArgumentParser:
     """The command line of `bringup`."""
-    parser = argparse.ArgumentParser(prog='bringup', description=__doc__.splitlines()[0])
+    parser = OneLineParser(prog='bringup', description=__doc__.splitlines()[0])
     parser.add_argument('--params-file', type=Path, default=None)
     parser.add_argument('--namespace', default='', help='e.g. /truck1')
     parser.add_argument('--real', action='store_true', help='real NAV200 and PLC, no simulator')
@@ -70,7 +84,31 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--record', type=Path, metavar='DIR',
                         help='record the run as a new bag DIR/rosbag2_<date>-<time>')
     parser.add_argument('--log-dir', type=Path, default=Path('out/logs'))
+    parser.add_argument('--drill', type=Path, metavar='FILE.yaml',
+                        help='inject the faults of a drill file (simulated, with --goal)')
+    parser.add_argument('--drill-report', type=Path, metavar='FILE.json',
+                        help="write the drill's figures as JSON")
     return parser
+
+
+def check_drill(parser: argparse.ArgumentParser, args: argparse.Namespace) -> Drill | None:
+    """The drill of the command line, checked; a refusal exits with one line and code 2."""
+    if args.drill is None:
+        if args.drill_report is not None:
+            parser.error('--drill-report needs --drill')
+        return None
+    if args.real:
+        parser.error('--drill runs on the simulated graph, not with --real')
+    if args.goal is None:
+        parser.error('--drill needs --goal (its times count from the goal)')
+    try:
+        drill = load_drill(args.drill, DRILL_NODES)
+    except DrillError as exc:
+        parser.error(str(exc))
+    if drill.last_onset >= args.timeout:
+        parser.error(f'{args.drill}: a fault at {drill.last_onset:g} s comes after '
+                     f'--timeout {args.timeout:g} s')
+    return drill
 
 
 def write_run_params(path: Path, namespace: str,
@@ -95,15 +133,19 @@ class Graph:
         links = Path('/tmp/forklift_nav') / (ns.strip('/') or 'default')
         nav200, plc = str(links / 'nav200'), str(links / 'plc')
         args.log_dir.mkdir(parents=True, exist_ok=True)
+        self.links = (nav200, plc)
         x, y, theta = args.start
         simulated = {'plant_simulator': {'start': {'x': x, 'y': y, 'theta': theta},
                                          'nav200_link': nav200, 'plc_link': plc},
                      'nav200_driver': {'port': nav200}, 'plc_bridge': {'port': plc}}
+        if getattr(args, 'drill', None) is not None:
+            simulated['plant_simulator']['true_pose_rate'] = DRILL_TRUE_POSE_RATE
         run_file = write_run_params(args.log_dir / 'bringup_params.yaml', ns,
                                     {} if args.real else simulated)
         ros = ['--ros-args', '--params-file', str(args.params_file or default_params_file()),
                '--params-file', str(run_file)] + (['-r', f'__ns:={ns}'] if ns else [])
         self.procs: list[tuple[str, subprocess.Popen]] = []
+        self.commands: dict[str, list[str]] = {}
         if not args.real:
             self._start('plant_simulator', ros)
             self._wait_for_paths([nav200, plc])
@@ -117,8 +159,12 @@ class Graph:
             self._start('bag_record', ['-o', str(bag)] + (
                 ['--ros-args', '-r', f'__ns:={ns}'] if ns else []))
 
-    def _start(self, name: str, args: list[str]) -> None:
-        log = (self.args.log_dir / f'{name}.log').open('w')
+    def _start(self, name: str, args: list[str], again: bool = False) -> None:
+        self.commands[name] = args
+        log = (self.args.log_dir / f'{name}.log').open('a' if again else 'w')
+        if again:
+            log.write('--- started again by bringup ---\n')
+            log.flush()
         # A session of its own: Ctrl-C reaches bringup alone, which stops the graph in order.
         self.procs.append((name, subprocess.Popen(
             [str(executables_dir() / name), *args], stdout=log, stderr=subprocess.STDOUT,
@@ -130,6 +176,19 @@ class Graph:
             if time.monotonic() > deadline or self.dead():
                 raise RuntimeError(f'the simulator did not open {paths}; see {self.args.log_dir}')
             time.sleep(0.05)
+
+    def process(self, name: str) -> subprocess.Popen:
+        """The (latest) process of a node."""
+        return [p for n, p in self.procs if n == name][-1]
+
+    def restart(self, name: str) -> None:
+        """Start a node again with the command line it had (after it was killed)."""
+        old = self.process(name)
+        if old.poll() is None:
+            old.kill()
+        old.wait()
+        self.procs = [(n, p) for n, p in self.procs if p is not old]
+        self._start(name, self.commands[name], again=True)
 
     def dead(self) -> list[str]:
         """Names of the processes that have exited."""
@@ -275,22 +334,33 @@ def report(observer: Observer, args: argparse.Namespace) -> int:
         print(f'bringup: true final pose ({x:.4f}, {y:.4f}, {theta:.4f}): error '
               f'{math.hypot(x - gx, y - gy):.4f} m, {abs(wrap_angle(gtheta - theta)):.4f} rad')
     if args.plot is not None:
-        from forklift_nav.tools.plots import plot_runs
-        args.plot.parent.mkdir(parents=True, exist_ok=True)
-        result = ScenarioResult(
-            start=tuple(args.start), goal=tuple(args.goal), law='node graph',
-            final_pose=(x, y, theta), reached=True, time_to_goal=observer.trace.t[-1],
-            path_length=math.nan, direction_switches=0, final_xy_error=math.hypot(x - gx, y - gy),
-            final_yaw_error=abs(wrap_angle(gtheta - theta)), trace=observer.trace)
-        plot_runs([result], args.plot, title='the node graph over DDS and serial links')
-        print(f'bringup: plot written to {args.plot}')
+        plot(observer, args, reached=True)
     return 0
+
+
+def plot(observer: Observer, args: argparse.Namespace, reached: bool) -> None:
+    """Draw the run into `args.plot`."""
+    from forklift_nav.tools.plots import plot_runs
+    gx, gy, gtheta = args.goal
+    x, y, theta = observer.true_pose or planar_pose(observer.pose)
+    args.plot.parent.mkdir(parents=True, exist_ok=True)
+    result = ScenarioResult(
+        start=tuple(args.start), goal=tuple(args.goal), law='node graph',
+        final_pose=(x, y, theta), reached=reached, time_to_goal=observer.trace.t[-1],
+        path_length=math.nan, direction_switches=0, final_xy_error=math.hypot(x - gx, y - gy),
+        final_yaw_error=abs(wrap_angle(gtheta - theta)), trace=observer.trace)
+    plot_runs([result], args.plot, title='the node graph over DDS and serial links')
+    print(f'bringup: plot written to {args.plot}')
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of `ros2 run forklift_nav bringup`."""
-    args = build_parser().parse_args(argv)
-    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    drill = check_drill(parser, args)
+    if not args.real:       # a demo never reaches a real truck on the same network
+        os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    init(signal_handler_options=SignalHandlerOptions.NO)
     stop = stop_on_signals()
     node = rclpy.create_node('bringup')
     joints = DriveJoints.from_params(CONTROLLER.resolve(args.params_file))
@@ -305,6 +375,12 @@ def main(argv: Sequence[str] | None = None) -> int:
                 return 130
             print(f'bringup: {graph.dead()} exited; logs in {args.log_dir}', file=sys.stderr)
             return 1
+        if drill is not None:
+            code = run_drill(node, graph, observer, args, drill, stop, lambda: (
+                observer.pose is not None and goal_listeners_ready(node, observer, args.record)))
+            if args.plot is not None and observer.trace.t:
+                plot(observer, args, reached=observer.values().get('mode') == 'reached')
+            return code
         return drive_to_goal(node, graph, observer, args, stop)
     except RuntimeError as exc:
         print(f'bringup: {exc}', file=sys.stderr)

@@ -3,8 +3,10 @@
 Publishes one `geometry_msgs/PoseStamped` on `goal_pose` (reliable, volatile, like
 `ros2 topic pub --once`, which it stands in for where there is no ros2 CLI), after waiting for
 the controller's subscription. With `--wait` it follows `controller_status` and exits 0 once the
-goal is reached, 1 on a refused goal, a fault that lasts `--fault-grace` seconds, or the
-timeout (a fault that clears sooner, such as one late pose, is reported and waited out).
+goal is reached, 1 on a refused goal, a fault that lasts `--fault-grace` seconds (5), or the
+timeout (a fault that clears sooner is reported and waited out: after one late pose the truck
+stops, and drives on once its poses have agreed with its wheels for
+`pose_check.recovery_time`, 1 s).
 `--cancel` sends the empty-frame goal that stops the truck. Remap or namespace it like any node:
 `send_goal 1 2 0 --ros-args -r __ns:=/truck1`.
 """
@@ -23,6 +25,7 @@ from rclpy.qos import QoSProfile
 
 from forklift_nav.core.geometry import Pose2D
 from forklift_nav.ros.messages import pose_message
+from forklift_nav.ros.node_main import init
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -35,7 +38,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--degrees', action='store_true', help='THETA is in degrees')
     parser.add_argument('--wait', action='store_true', help='wait until reached')
     parser.add_argument('--timeout', type=float, default=120.0, help='[s] for --wait')
-    parser.add_argument('--fault-grace', type=float, default=1.0,
+    parser.add_argument('--fault-grace', type=float, default=5.0,
                         help='[s] a fault lasting this long ends --wait with exit code 1')
     parser.add_argument('--cancel', action='store_true', help='stop the truck instead')
     return parser
@@ -90,7 +93,7 @@ def _counters(node: Node, statuses: list[DiagnosticStatus]) -> tuple[int, int] |
 
 def wait_for_outcome(node: Node, statuses: list[DiagnosticStatus],
                      before: tuple[int, int] | None, timeout: float,
-                     fault_grace: float = 1.0) -> int:
+                     fault_grace: float = 5.0) -> int:
     """0 once our goal is reached; 1 if it is refused, a fault stops the truck, or time is up.
 
     `before` are the controller's goal counters from before the goal was sent; without them
@@ -145,7 +148,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error('give X Y THETA (or --cancel)')
     if not all(math.isfinite(v) for v in (args.x or 0.0, args.y or 0.0, args.theta or 0.0)):
         parser.error('X, Y and THETA must be finite numbers')
-    rclpy.init(args=['send_goal', *ros_args])
+    init(['send_goal', *ros_args])
     node = rclpy.create_node('send_goal')
     try:
         return send(args, node)

@@ -5,6 +5,7 @@ from kinematic_loop import start_pose
 import numpy as np
 import pytest
 
+from forklift_nav.core.control_laws import DriveCommand
 from forklift_nav.core.controller import ConfigurationController, ControllerConfig, Mode
 from forklift_nav.core.geometry import Pose2D
 from forklift_nav.core.navigation import BACKWARD, FORWARD
@@ -103,20 +104,33 @@ def test_the_goal_is_reached_only_after_the_settle_time():
     assert all(m == 'settling' for m in modes[first_reached - settle:first_reached])
 
 
-def test_cancel_fault_and_resume():
+def test_cancel_fault_and_resume_stop_under_control():
     c = controller()
     c.set_goal(GOAL)
     pose = Pose2D(-3.0, 0.0, 0.0)
     for _ in range(20):
         moving = c.step(pose)
-    assert moving.command.v > 0.0
-    assert c.fault().v == 0.0
-    assert c.step(pose).mode is Mode.STOPPED and c.command.v == 0.0
+    v = moving.command.v
+    step = PARAMS['limits.fault_deceleration'] * PARAMS['period']
+    assert v > step
+    assert c.fault().v == pytest.approx(v - step)              # a category-1 stop, over T
+    assert c.fault(0.04).v == pytest.approx(v - step - 0.04 * PARAMS['limits.fault_deceleration'])
+    stopping = [c.step(pose) for _ in range(20)]
+    assert all(s.mode is Mode.STOPPED for s in stopping) and c.command.v == 0.0
     c.resume()
     assert c.step(pose).mode is Mode.FORWARD
     c.cancel()
     status = c.step(pose)
-    assert status.mode is Mode.IDLE and status.command.v == 0.0
+    assert status.mode is Mode.IDLE and 0.0 <= status.command.v < c.config.limits.a_max
+    assert [c.step(pose).command.v for _ in range(5)][-1] == 0.0
+
+
+def test_seeding_starts_the_limits_from_the_measured_state():
+    c = controller()
+    c.set_goal(GOAL)
+    c.seed(DriveCommand(0.0, 0.8))                 # the wheel stands turned by hand
+    first = c.step(Pose2D(-3.0, 0.0, 0.0)).command
+    assert abs(first.delta - 0.8) <= PARAMS['limits.delta_rate_max'] * PARAMS['period'] + 1e-12
 
 
 def test_a_reached_goal_stays_reached_through_a_fault_until_the_next_goal():
@@ -127,7 +141,7 @@ def test_a_reached_goal_stays_reached_through_a_fault_until_the_next_goal():
             break
     assert c.mode is Mode.REACHED
     c.fault()
-    c.fault()                                      # a second fault while stopped
+    c.fault(0.05)                                  # a second fault while stopped
     c.resume()
     moved = Pose2D(0.3, 0.1, 0.2)                  # e.g. a noisier pose after the fault
     statuses = [c.step(moved) for _ in range(20)]

@@ -2,8 +2,9 @@
 
 Goals in another frame, with NaN or inf, with a quaternion that is no rotation about z, or
 outside the workspace are refused and counted, and leave the truck as it was; an empty frame
-cancels. A stale pose or a pose that jumps further than the truck can move stops it; it drives
-on once poses are fresh again (after a jump: consistent for `RECOVERY_POSES` poses).
+cancels. A stale pose, stale feedback, a fix that disagrees with the wheels, a frozen fix or
+fixes at the wrong rate stop the truck under control; it drives on once the fixes have agreed
+with the wheels for `pose_check.recovery_time`, from the measured speed and steering.
 """
 from __future__ import annotations
 
@@ -13,15 +14,18 @@ import math
 import pytest
 
 from forklift_nav.core.control_laws import DriveCommand
+from forklift_nav.core.drive_joints import DriveState
 from forklift_nav.core.geometry import yaw_to_quaternion
-from forklift_nav.core.supervisor import RECOVERY_POSES, Supervisor, SupervisorConfig
+from forklift_nav.core.supervisor import Supervisor, SupervisorConfig
 from forklift_nav.params.params_file import node_params
 
 PARAMS = node_params('configuration_controller')
 T = PARAMS['period']
 TIMEOUT = PARAMS['pose_timeout']
-# How far a pose may move from the last one, T later, before it counts as a jump.
-REACH = 1.5 * PARAMS['limits.v_max'] * T + PARAMS['jump_margin']
+R = PARAMS['truck.wheel_radius']
+STOP_STEP = PARAMS['limits.fault_deceleration'] * T       # what a fault stop takes off per T
+RECOVERY = PARAMS['pose_check.recovery_time']
+MARGIN = PARAMS['pose_check.position_margin']
 START = -3.0                                    # the truck drives from (START, 0) to the origin
 
 
@@ -32,16 +36,45 @@ def with_goal(x: float = 0.0, y: float = 0.0, theta: float = 0.0) -> Supervisor:
     return supervisor
 
 
+def feedback(supervisor: Supervisor, wheel_x: float, now: float, v: float | None = None,
+             delta: float = 0.0) -> None:
+    """The wheels of a truck whose O_b is at (wheel_x, 0) heading +x, at `now`.
+
+    They turn at speed v, by default the commanded speed: a drive that follows.
+    """
+    v = supervisor.controller.command.v if v is None else v
+    supervisor.on_feedback(DriveState(v, delta, 0.0, (wheel_x - START) / R), round(now * 1e9),
+                           now)
+
+
 def pose(supervisor: Supervisor, x: float, now: float, frame: str = 'map',
          y: float = 0.0, quaternion: tuple[float, ...] = yaw_to_quaternion(0.0),
-         ) -> DriveCommand | None:
-    """Feed one pose facing +x; the supervisor's answer."""
-    return supervisor.on_pose(frame, x, y, quaternion, now)
+         wheel_x: float | None = None) -> DriveCommand | None:
+    """Feed the wheels and one pose facing +x, both stamped `now`; the supervisor's answer.
+
+    The wheels are at `wheel_x`, by default where the pose is.
+    """
+    feedback(supervisor, x if wheel_x is None else wheel_x, now)
+    return supervisor.on_pose(frame, x, y, quaternion, now, round(now * 1e9))
 
 
 def drive(supervisor: Supervisor, samples: int, t0: float = 0.0) -> list[DriveCommand]:
     """Poses at 10 Hz, moving 1 cm per sample from START; the commands answering them."""
     return [pose(supervisor, START + 0.01 * k, t0 + T * k) for k in range(samples)]
+
+
+def stand(supervisor: Supervisor, x: float, t0: float, seconds: float,
+          wheel_x: float | None = None) -> list[DriveCommand]:
+    """Poses at x, 10 Hz, for `seconds` from t0 (the wheels at `wheel_x`)."""
+    return [pose(supervisor, x, t0 + T * k, wheel_x=wheel_x)
+            for k in range(round(seconds / T))]
+
+
+def stops_under_control(before: float, commands: list[DriveCommand]) -> bool:
+    """Speeds falling from `before` to zero, by no more than `fault_deceleration` per T."""
+    speeds = [before] + [c.v for c in commands]
+    return speeds[-1] == 0.0 and all(
+        0.0 <= a - b <= STOP_STEP + 1e-12 for a, b in itertools.pairwise(speeds))
 
 
 # --- goals -------------------------------------------------------------------------------
@@ -94,26 +127,29 @@ def test_the_workspace_bounds_are_inside_it() -> None:
 
 def test_an_empty_frame_cancels_the_goal_and_stops_the_truck() -> None:
     supervisor = with_goal()
-    assert drive(supervisor, 5)[-1].v > 0.0
+    last = drive(supervisor, 5)[-1]
+    assert last.v > 0.0
     assert supervisor.on_goal('', (9.0, 9.0, 0.0), yaw_to_quaternion(0.0)) == (
         True, 'cancelled (empty frame_id)')
-    assert pose(supervisor, START + 0.05, 0.5).v == 0.0
+    assert stops_under_control(last.v, stand(supervisor, START + 0.05, 0.5, 1.0))
     report = supervisor.report()
     assert report.goal is None and report.mode == 'idle'
     assert (supervisor.goals_accepted, supervisor.goals_refused) == (1, 0)
 
 
-def test_cancel_stops_the_truck_at_once_and_forgets_the_goal() -> None:
+def test_cancel_stops_the_truck_under_control_and_forgets_the_goal() -> None:
     supervisor = with_goal()
     last = drive(supervisor, 8)[-1]
     assert last.v > 0.0
     supervisor.cancel()
-    assert pose(supervisor, START + 0.08, 0.8) == DriveCommand(0.0, last.delta)
+    assert pose(supervisor, START + 0.08, 0.8) == DriveCommand(max(last.v - STOP_STEP, 0.0),
+                                                               last.delta)
     assert supervisor.report().goal is None and supervisor.report().mode == 'idle'
-    assert supervisor.on_tick(0.8 + 2 * TIMEOUT).v == 0.0         # poses stopping still count
+    ticks = [supervisor.on_tick(0.8 + 2 * TIMEOUT + T * k) for k in range(10)]
+    assert stops_under_control(last.v - STOP_STEP, ticks)         # poses stopping still count
 
 
-# --- stale poses -------------------------------------------------------------------------
+# --- stale poses and feedback --------------------------------------------------------------
 
 def test_with_nothing_heard_and_nothing_to_do_there_is_no_fault() -> None:
     supervisor = Supervisor.from_params(PARAMS)
@@ -121,22 +157,43 @@ def test_with_nothing_heard_and_nothing_to_do_there_is_no_fault() -> None:
     assert supervisor.on_goal('map', (1.0, 0.0, 0.0), yaw_to_quaternion(0.0))[0]
     assert supervisor.on_tick(100.0) == DriveCommand(0.0, 0.0)   # a goal but no pose yet
     assert supervisor.fault.startswith('stale pose')
+    assert set(supervisor.faults) == {'stale pose', 'stale feedback'}
 
 
-def test_a_stale_pose_stops_the_truck_until_a_fresh_one_arrives() -> None:
+def test_a_stale_pose_stops_the_truck_until_fresh_poses_agree_a_while() -> None:
     supervisor = with_goal()
     last = drive(supervisor, 8)[-1]
     t = 7 * T
     assert last.v > 0.0
+    feedback(supervisor, START + 0.07, t + TIMEOUT)                  # the wheels still talk
     assert supervisor.on_tick(t + TIMEOUT - 0.01) is None          # not yet
     stop = supervisor.on_tick(t + TIMEOUT + 0.01)
-    assert stop == DriveCommand(0.0, last.delta)                   # the wheel stays where it is
+    assert stop == DriveCommand(max(last.v - STOP_STEP, 0.0), last.delta)   # wheel held
     assert supervisor.fault.startswith('stale pose')
     assert supervisor.report().mode == 'stopped by fault'
-    assert supervisor.on_tick(t + 1.0) == stop                     # and again at every tick
-    fresh = pose(supervisor, START + 0.08, t + 1.0)
-    assert supervisor.fault == '' and fresh.v > 0.0                # one fresh pose is enough
+    feedback(supervisor, START + 0.07, t + 0.6)
+    ticks = [supervisor.on_tick(t + 0.4 + T * k) for k in range(10)]   # and at every tick
+    assert stops_under_control(stop.v, ticks)
+    fresh = stand(supervisor, START + 0.07, t + 1.5, RECOVERY + 2 * T)
+    assert [c.v for c in fresh[:-2]] == [0.0] * (len(fresh) - 2)    # agreeing, not trusted yet
+    assert supervisor.fault == '' and fresh[-1].v > 0.0
     assert supervisor.report().mode != 'stopped by fault'
+
+
+def test_stale_feedback_stops_the_truck_and_it_starts_again_from_the_measured_speed() -> None:
+    supervisor = with_goal()
+    last = drive(supervisor, 12)[-1]
+    x, t = START + 0.11, 11 * T
+    assert last.v > 0.5
+    blind = [supervisor.on_pose('map', x, 0.0, yaw_to_quaternion(0.0), t + T * k,
+                                round((t + T * k) * 1e9)) for k in range(1, 15)]
+    assert 'stale feedback' in supervisor.faults
+    assert blind[1].v > 0.0 and blind[-1].v == 0.0                # stale after 0.3 s: stop
+    assert stops_under_control(blind[2].v, blind[3:])
+    t += 15 * T
+    back = stand(supervisor, x, t, RECOVERY + 3 * T)             # the truck stands: v = 0
+    first = next(c.v for c in back if c.v > 0.0)
+    assert supervisor.fault == '' and first <= PARAMS['limits.a_max'] * T + 1e-12
 
 
 def test_a_reached_goal_holds_zero_through_faults_until_the_next_goal() -> None:
@@ -146,16 +203,15 @@ def test_a_reached_goal_holds_zero_through_faults_until_the_next_goal() -> None:
         assert t < 10.0, 'the goal under the truck is never reached'
         pose(supervisor, START, t)
         t += T
-    assert supervisor.on_tick(t + TIMEOUT).v == 0.0                # a stale pose: a fault
+    assert supervisor.on_tick(t + TIMEOUT + 0.01).v == 0.0         # a stale pose: a fault
     assert supervisor.fault.startswith('stale pose')
     t += TIMEOUT + T
-    off = START + 1.5                                # and a jump on top of it
-    assert pose(supervisor, off, t).v == 0.0 and supervisor.fault.startswith('pose jump')
-    commands = [pose(supervisor, off, t + T * k) for k in range(1, RECOVERY_POSES + 6)]
+    moved = START + 0.3                               # pushed 0.3 m, the wheels saw it
+    commands = stand(supervisor, moved, t, RECOVERY + 1.0)
     assert supervisor.fault == '' and supervisor.report().mode == 'reached'
-    assert all(c.v == 0.0 for c in commands)         # 1.5 m off its goal: still zero
+    assert all(c.v == 0.0 for c in commands)          # 0.3 m off its goal: still zero
     assert supervisor.on_goal('map', (0.0, 0.0, 0.0), yaw_to_quaternion(0.0))[0]
-    assert pose(supervisor, off, t + T * (RECOVERY_POSES + 6)).v != 0.0   # the next goal
+    assert pose(supervisor, moved, t + RECOVERY + 1.0).v != 0.0   # the next goal
 
 
 @pytest.mark.parametrize('frame, x, y, quaternion', [
@@ -171,7 +227,7 @@ def test_a_refused_pose_is_counted_and_does_not_keep_the_truck_alive(
     for k in range(3, 10):
         assert supervisor.on_pose(frame, x, y, quaternion, T * k) is None
     assert supervisor.poses_refused == 7
-    assert supervisor.on_tick(9 * T).v == 0.0 and supervisor.fault.startswith('stale pose')
+    assert supervisor.on_tick(9 * T).v < 0.5 and supervisor.fault.startswith('stale pose')
 
 
 def test_a_new_goal_does_not_clear_a_fault() -> None:
@@ -180,58 +236,96 @@ def test_a_new_goal_does_not_clear_a_fault() -> None:
     supervisor.on_tick(1.0)
     assert supervisor.on_goal('map', (2.0, 0.0, 0.0), yaw_to_quaternion(0.0))[0]
     assert supervisor.report().mode == 'stopped by fault'
-    assert supervisor.on_tick(1.1).v == 0.0
-    assert pose(supervisor, START + 0.05, 1.2).v > 0.0             # a fresh pose clears it
+    assert supervisor.on_tick(1.1).v < 0.5
+    after = stand(supervisor, START + 0.04, 1.2, RECOVERY + 2 * T)   # agreeing poses clear it
+    assert after[2].v == 0.0 and after[-1].v > 0.0
     assert supervisor.report().goal == pytest.approx((2.0, 0.0, 0.0))
 
 
-# --- pose jumps --------------------------------------------------------------------------
+# --- fixes against the wheels ------------------------------------------------------------
 
-def test_a_pose_jump_stops_the_truck_until_enough_poses_agree() -> None:
+def test_a_fix_off_the_wheels_stops_the_truck_until_it_agrees_again() -> None:
     supervisor = with_goal()
-    assert drive(supervisor, 5)[-1].v > 0.0
-    jumped = START + 0.04 + REACH + 0.01
-    assert pose(supervisor, jumped, 5 * T).v == 0.0
-    assert supervisor.fault.startswith('pose jump')
-    after = [pose(supervisor, jumped, (6 + k) * T).v for k in range(RECOVERY_POSES)]
-    assert after[:-1] == [0.0] * (RECOVERY_POSES - 1)              # still distrusted
-    assert after[-1] > 0.0 and supervisor.fault == ''
+    last = drive(supervisor, 10)[-1]
+    x, t = START + 0.09, 10 * T
+    off = stand(supervisor, x + 1.0, t, 5.0, wheel_x=x)          # a wrong reflector layer
+    assert supervisor.fault.startswith('pose disagrees with the wheels: 1.000 m')
+    assert stops_under_control(last.v, off)                       # never taken, however long
+    assert supervisor.report().mode == 'stopped by fault'
+    back = stand(supervisor, x, t + 5.0, RECOVERY + 2 * T)       # the offset has gone
+    assert back[0].v == 0.0 and back[-1].v > 0.0 and supervisor.fault == ''
 
 
-def test_a_jump_while_recovering_starts_the_count_again() -> None:
+def test_a_persistent_offset_at_the_goal_never_ends_in_reached() -> None:
+    supervisor = with_goal(START)
+    t = 0.0
+    stand(supervisor, START, t, 0.5)
+    stand(supervisor, START + 0.5, 0.5, 20.0, wheel_x=START)    # 0.5 m: beyond the margin
+    assert supervisor.report().mode == 'stopped by fault'
+    assert supervisor.fault.startswith('pose disagrees')
+
+
+def test_a_small_disagreement_is_noise_and_the_margin_grows_with_the_distance_rolled() -> None:
     supervisor = with_goal()
     drive(supervisor, 5)
-    x, t = START + 0.04, 4 * T
-    for _ in range(2):                                             # a jump, and one more later
-        x, t = x + REACH + 0.01, t + T
-        assert pose(supervisor, x, t).v == 0.0
-        for _ in range(RECOVERY_POSES - 2):
-            t += T
-            assert pose(supervisor, x, t).v == 0.0
-    assert pose(supervisor, x, t + T).v == 0.0                     # RECOVERY_POSES - 1 agree
-    assert pose(supervisor, x, t + 2 * T).v > 0.0
+    t = 5 * T
+    assert pose(supervisor, START + 0.04 + 0.9 * MARGIN, t, wheel_x=START + 0.04).v > 0.0
+    assert supervisor.fault == ''
+    rolled = 1.0                               # 1 m rolled since the last fix (a gap)
+    slack = PARAMS['pose_check.slip'] * rolled
+    far = START + 0.04 + 0.9 * MARGIN + rolled
+    assert pose(supervisor, far + 0.9 * slack, t + T, wheel_x=far - 0.9 * MARGIN).v > 0.0
+    assert supervisor.fault == ''
+    beyond = far + 0.9 * slack + rolled + MARGIN + 2.0 * slack    # one more metre, and off
+    assert pose(supervisor, beyond, t + 2 * T, wheel_x=far - 0.9 * MARGIN + rolled) is not None
+    assert supervisor.fault.startswith('pose disagrees')
 
 
-def test_what_counts_as_a_jump_grows_with_the_time_between_poses() -> None:
-    supervisor, prompt = with_goal(), with_goal()
+def test_a_frozen_fix_stops_the_truck_when_the_wheels_move() -> None:
+    supervisor = with_goal()
+    last = drive(supervisor, 10)[-1]
+    x, t = START + 0.09, 10 * T
+    assert pose(supervisor, x, t + T, wheel_x=x).v > 0.0           # standing: a repeat is fine
+    frozen = pose(supervisor, x, t + 2 * T, wheel_x=x + 0.01)      # the wheels rolled 1 cm
+    assert supervisor.fault.startswith('pose frozen') and frozen.v < last.v + 0.11
+
+
+@pytest.mark.parametrize('rate, fault', [(100.0, True), (25.0, True), (8.0, False),
+                                         (4.0, True)])
+def test_fixes_at_a_rate_outside_half_to_twice_the_period_stop_the_truck(
+        rate: float, fault: bool) -> None:
+    supervisor = with_goal()
+    dt = 1.0 / rate
+    for k in range(8):
+        pose(supervisor, START, k * dt)
+    assert supervisor.fault.startswith('pose rate') == fault, supervisor.fault
+
+
+def test_accept_pose_takes_the_next_fix_as_the_truth() -> None:
+    supervisor = with_goal()
     drive(supervisor, 5)
-    drive(prompt, 5)
-    x = START + 0.04 + REACH - 0.01
-    assert pose(supervisor, x, 5 * T).v > 0.0                      # within reach: no jump
-    assert supervisor.fault == ''
-    dt = 0.5                                                       # a late pose may be further
-    far = x + 1.5 * PARAMS['limits.v_max'] * dt + PARAMS['jump_margin'] - 0.01
-    assert pose(supervisor, far, 5 * T + dt).v > 0.0
-    assert supervisor.fault == ''
-    assert pose(prompt, far, 5 * T).v == 0.0                       # the same move in one T
-    assert prompt.fault.startswith('pose jump')
+    stand(supervisor, START + 1.0, 5 * T, 1.0, wheel_x=START + 0.04)
+    assert supervisor.fault.startswith('pose disagrees')
+    supervisor.accept_pose()
+    assert pose(supervisor, START + 1.0, 1.5 * 10 * T, wheel_x=START + 0.04).v is not None
+    assert supervisor.fault == '' and pose(supervisor, START + 1.0, 1.6,
+                                           wheel_x=START + 0.04).v >= 0.0
+
+
+def test_a_new_goal_starts_from_the_measured_steering() -> None:
+    supervisor = Supervisor.from_params(PARAMS)
+    feedback(supervisor, START, 0.0, delta=0.7)                    # the wheel stands turned
+    assert supervisor.on_goal('map', (0.0, 0.0, 0.0), yaw_to_quaternion(0.0))[0]
+    supervisor.on_pose('map', START, 0.0, yaw_to_quaternion(0.0), 0.05, 50_000_000)
+    first = supervisor.report().command
+    assert abs(first.delta - 0.7) <= PARAMS['limits.delta_rate_max'] * T + 1e-12
 
 
 # --- parameters --------------------------------------------------------------------------
 
 @pytest.mark.parametrize('name, value, words', [
     ('pose_timeout', 0.0, 'must be > 0'),
-    ('jump_margin', -0.1, 'must be > 0'),
+    ('feedback_timeout', -0.1, 'must be > 0'),
     ('workspace.x_max', -50.0, 'workspace bounds are empty'),
     ('workspace.y_min', 60.0, 'workspace bounds are empty'),
 ])
@@ -254,24 +348,52 @@ def steps(commands: list[DriveCommand]) -> tuple[float, float]:
 @pytest.mark.parametrize('rate', [100.0, 25.0, 10.0, 8.0])
 @pytest.mark.parametrize('stamped', [True, False])
 def test_the_limits_hold_in_real_time_whatever_the_pose_rate(rate: float, stamped: bool) -> None:
+    """In the band the truck ramps at the limits; outside it, the stop keeps to them too."""
     supervisor = with_goal(0.0, 2.0, 1.5)          # 3.6 m away and to the side: v and delta ramp
     dt = 1.0 / rate
     commands = []
     for k in range(round(3.0 * rate)):              # 3 s, the truck held at its start
         t = k * dt
+        feedback(supervisor, START, t)
         commands.append(supervisor.on_pose('map', START, 0.0, yaw_to_quaternion(0.0), t,
                                            round(t * 1e9) if stamped else None))
     dv, ddelta = steps(commands)
     interval = min(dt, T)                            # never more than one period T
-    assert dv <= LIMITS['a_max'] * interval + 1e-12
+    assert dv <= max(LIMITS['a_max'], PARAMS['limits.fault_deceleration']) * interval + 1e-12
     assert ddelta <= LIMITS['delta_rate_max'] * interval + 1e-12
-    assert dv > 0.9 * LIMITS['a_max'] * interval     # and it does ramp at the limit
-    assert max(abs(c.v) for c in commands) > 0.5
+    if 0.5 * T <= dt <= 2 * T:
+        assert dv > 0.9 * LIMITS['a_max'] * interval     # and it does ramp at the limit
+        assert max(abs(c.v) for c in commands) > 0.5
+    else:
+        assert supervisor.fault.startswith('pose rate') and commands[-1].v == 0.0
 
 
 def test_the_stamps_count_not_the_arrival_times() -> None:
     """Poses that arrive in a burst were still measured T apart: full steps, as offline."""
     supervisor = with_goal(0.0, 2.0, 1.5)
+    feedback(supervisor, START, 1.0)
     commands = [supervisor.on_pose('map', START, 0.0, yaw_to_quaternion(0.0), 1.0 + 1e-4 * k,
                                    round(k * T * 1e9)) for k in range(20)]
     assert steps(commands)[0] == pytest.approx(LIMITS['a_max'] * T)
+
+
+# --- the drive against its commands ------------------------------------------------------
+
+def test_a_drive_that_does_not_follow_stops_the_truck_until_it_stands() -> None:
+    supervisor = with_goal()
+    last = drive(supervisor, 12)[-1]
+    x, t = START + 0.11, 11 * T
+    assert last.v > 0.5
+    commands = []
+    for k in range(1, 30):                    # the PLC has tripped: the wheel stands
+        feedback(supervisor, x, t + T * k, v=0.0)
+        commands.append(supervisor.on_pose('map', x, 0.0, yaw_to_quaternion(0.0), t + T * k,
+                                           round((t + T * k) * 1e9)))
+        if supervisor.faults:
+            break
+    assert supervisor.fault.startswith('drive tracking')
+    assert k * T <= 0.5 + 2 * T
+    stopping = stand(supervisor, x, t + T * (k + 1), 1.0, wheel_x=x)
+    assert stops_under_control(commands[-1].v, stopping)
+    feedback(supervisor, x, t + T * (k + 12), v=0.0)
+    assert 'drive tracking' not in supervisor.faults      # stopped and standing: cleared

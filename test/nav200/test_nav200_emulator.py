@@ -123,6 +123,36 @@ def test_position_reports_the_scanner_head_through_the_mount(make) -> None:
     assert sent.intact and sent.truck == Pose2D(*TRUCK) and sent.request == 'PP'
 
 
+def test_a_frozen_emulator_repeats_its_last_fix_bit_for_bit(make) -> None:
+    truck = [TRUCK]
+    emulator, client = make(pose_source=lambda: truck[0])
+    _positioning(client)
+    last = client.ask(nav200.get_position())
+    emulator.frozen = True
+    truck[0] = (TRUCK[0] + 1.0, TRUCK[1] - 0.5, TRUCK[2] + 0.3)      # the truck drives on
+    for request in (nav200.get_position(), nav200.get_position_with_speed(0.5, 0.0, 0.1)):
+        frozen = client.ask(request)
+        assert frozen.encode() == last.encode()
+    emulator.frozen = False
+    moved = nav200.decode_position(client.ask(nav200.get_position()))
+    assert (moved.x, moved.y) == pytest.approx(truck[0][:2], abs=0.0005)
+
+
+def test_an_offset_is_added_in_the_layer_frame_to_what_it_reports(make) -> None:
+    mount = (0.8, -0.3, 0.2)
+    emulator, client = make(mount=mount)
+    _positioning(client)
+    emulator.offset = Pose2D(1.0, -0.25, 3.0)
+    position = nav200.decode_position(client.ask(nav200.get_position()))
+    head = nav200.scanner_pose(Pose2D(*TRUCK), Pose2D(*mount))
+    assert (position.x, position.y) == pytest.approx((head.x + 1.0, head.y - 0.25), abs=0.0005)
+    assert wrap_angle(position.theta - head.theta - 3.0) == pytest.approx(0, abs=1e-4)
+    assert emulator.sent_positions[-1].truck == Pose2D(*TRUCK)     # the truth is untouched
+    emulator.offset = Pose2D(0.0, 0.0, 0.0)
+    position = nav200.decode_position(client.ask(nav200.get_position()))
+    assert (position.x, position.y) == pytest.approx((head.x, head.y), abs=0.0005)
+
+
 def test_speed_inputs_are_decoded_and_kept(make) -> None:
     emulator, client = make()
     _positioning(client)

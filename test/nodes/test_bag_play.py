@@ -85,7 +85,8 @@ def test_a_live_controller_fed_by_bag_play_gives_the_recorded_commands(
                    and ros.node.count_subscribers(f'{NAMESPACE}/pose') >= 1,
                    'the controller', 30.0)
     player = processes.start('bag_play', str(run.bag), '--topics', f'{NAMESPACE}/pose',
-                             f'{NAMESPACE}/goal_pose', '--wait-for-subscribers', '--rate', '2')
+                             f'{NAMESPACE}/drive_feedback', f'{NAMESPACE}/goal_pose',
+                             '--wait-for-subscribers', '--rate', '2')
     assert ros.spin_until_exit(player, 60.0) == 0, player.output()
 
     live = {}

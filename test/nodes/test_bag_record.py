@@ -72,6 +72,8 @@ def test_records_the_live_loop_with_types_and_qos(tmp_path_factory) -> None:
         f'{NAMESPACE}/pose': 'geometry_msgs/msg/PoseStamped',
         f'{NAMESPACE}/goal_pose': 'geometry_msgs/msg/PoseStamped',
         f'{NAMESPACE}/drive_command': 'sensor_msgs/msg/JointState',
+        f'{NAMESPACE}/drive_feedback': 'sensor_msgs/msg/JointState',
+        f'{NAMESPACE}/odom': 'nav_msgs/msg/Odometry',
         f'{NAMESPACE}/sim/true_pose': 'geometry_msgs/msg/PoseStamped',
         f'{NAMESPACE}/controller_status': 'diagnostic_msgs/msg/DiagnosticStatus',
         '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray'}   # no drive_feedback publisher

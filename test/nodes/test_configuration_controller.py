@@ -1,15 +1,19 @@
 """The real `configuration_controller` process through rclpy and DDS.
 
-A test node plays the NAV200 driver (poses at 10 Hz) and the user (goals, the cancel service,
-parameter changes) and checks what the controller publishes.
+A test node plays the truck on the x axis: the NAV200 driver (poses at 10 Hz), the PLC bridge
+(feedback at 20 Hz on the poses' time line: the drive follows the last command and the wheel
+rolls as far as the truck moves) and the user (goals, the services, parameter changes), and
+checks what the controller publishes.
 """
 from __future__ import annotations
 
 from collections.abc import Iterator
+import itertools
 import math
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Odometry
 from process_harness import Processes, ros_args
 import pytest
 from rcl_interfaces.msg import Parameter as ParameterMsg
@@ -20,23 +24,36 @@ from ros_harness import namespace, RosTestNode
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
+from forklift_nav.core.drive_joints import DriveJoints, DriveState
 from forklift_nav.core.geometry import Pose2D, yaw_to_quaternion
 from forklift_nav.core.supervisor import Supervisor
 from forklift_nav.params.params_file import default_params_file, node_params
+from forklift_nav.ros.messages import drive_feedback_message
 
 pytestmark = pytest.mark.dds
 PARAMS = node_params('configuration_controller')
 R = PARAMS['truck.wheel_radius']
+RECOVERY_POSES = round(PARAMS['pose_check.recovery_time'] / PARAMS['period']) + 1
 
 
 class Rig(RosTestNode):
     """The controller process and a test node wired to its topics."""
 
-    def __init__(self, processes: Processes) -> None:
+    def __init__(self, processes: Processes, name: str = 'cc',
+                 params: dict[str, object] | None = None, own_params: str = '') -> None:
         super().__init__('controller_test')
-        self.ns = namespace('cc')
+        self.stamp_ns = 1_000_000_000
+        self.x = -3.0                       # where the truck is [m], heading +x
+        self.start_x = self.x               # where its wheel angle is 0
+        self.ns = namespace(name)
+        extra = []
+        if own_params:            # beats the shipped file's /** sections, as -p cannot
+            path = processes.directory / f'{name}_params.yaml'
+            path.write_text(f'{self.ns}/configuration_controller:\n  ros__parameters:\n'
+                            f'    {own_params}\n')
+            extra = ['--params-file', str(path)]
         self.process = processes.start('configuration_controller', *ros_args(
-            self.ns, params_file=default_params_file()))
+            self.ns, params, params_file=default_params_file()), *extra)
         node = self.node
         self.pose_pub = node.create_publisher(PoseStamped, f'{self.ns}/pose',
                                               qos_profile_system_default)
@@ -48,13 +65,32 @@ class Rig(RosTestNode):
                                  10)
         node.create_subscription(DiagnosticStatus, f'{self.ns}/controller_status',
                                  self.statuses.append, 10)
+        self.odom: list[Odometry] = []
+        node.create_subscription(Odometry, f'{self.ns}/odom', self.odom.append, 10)
+        self.feedback_pub = node.create_publisher(JointState, f'{self.ns}/drive_feedback', 10)
+        self.feedback = True
+        node.create_timer(0.05, self._publish_feedback)
         self.cancel = node.create_client(Trigger, f'{self.ns}/configuration_controller/cancel')
+        self.accept = node.create_client(
+            Trigger, f'{self.ns}/configuration_controller/accept_pose')
         self.params = AsyncParameterClient(node, f'{self.ns}/configuration_controller')
         self.spin_until(lambda: self.pose_pub.get_subscription_count()
                         and self.goal_pub.get_subscription_count()
+                        and self.feedback_pub.get_subscription_count()
                         and self.node.count_publishers(f'{self.ns}/drive_command'),
                         'the controller to start')
-        self.stamp_ns = 1_000_000_000
+        self.spin_for(0.3)                  # feedback in before the first goal
+
+    def _publish_feedback(self) -> None:
+        if self.feedback:
+            stamp = PoseStamped().header.stamp
+            stamp.sec, stamp.nanosec = divmod(self.stamp_ns, 1_000_000_000)
+            self.feedback_pub.publish(drive_feedback_message(DriveJoints(), self.wheels(), stamp))
+
+    def wheels(self) -> DriveState:
+        """The drive following the last command, its wheel where the truck is."""
+        v = v_delta(self.commands[-1])[0] if self.commands else 0.0
+        return DriveState(v, 0.0, 0.0, (self.x - self.start_x) / R)
 
     def pose_msg(self, pose: Pose2D, frame: str = 'map') -> PoseStamped:
         msg = PoseStamped()
@@ -76,19 +112,43 @@ class Rig(RosTestNode):
         self.goal_pub.publish(msg)
         return self.spin_until(lambda: self.statuses and self.statuses[-1], 'a status')
 
-    def drive(self, pose: Pose2D, samples: int) -> list[JointState]:
-        """Publish the same pose `samples` times at 10 Hz; the commands that answer them."""
+    def answer(self, pose: Pose2D) -> JointState:
+        """Publish one pose; the command that answers it, 0.1 s later."""
+        msg = self.pose_msg(pose)
+        self.commands.clear()
+        self.pose_pub.publish(msg)
+        answer = self.spin_until(lambda: next(
+            (c for c in self.commands if c.header.stamp == msg.header.stamp), None),
+            'the command answering a pose')
+        self.spin_for(0.1 - 0.01)
+        return answer
+
+    def drive(self, samples: int, offset: float = 0.0) -> list[JointState]:
+        """`samples` poses at 10 Hz, the truck moving as commanded; the answers.
+
+        The NAV200 reports the truck `offset` metres ahead of where it is.
+        """
         answers = []
         for _ in range(samples):
-            msg = self.pose_msg(pose)
-            self.commands.clear()
-            self.pose_pub.publish(msg)
-            answer = self.spin_until(lambda m=msg: next(
-                (c for c in self.commands if c.header.stamp == m.header.stamp), None),
-                'the command answering a pose')
-            answers.append(answer)
-            self.spin_for(0.1 - 0.01)
+            answers.append(self.answer(Pose2D(self.x + offset, 0.0, 0.0)))
+            self.x += v_delta(answers[-1])[0] * 0.1
         return answers
+
+    def start_driving(self) -> JointState:
+        """A goal 3 m ahead of the truck put at (-3, 0); the last command once poses are trusted.
+
+        `~/accept_pose` first: the poses of the last test were elsewhere.
+        """
+        self.x = -3.0                         # put there, standing, its wheels seen so
+        self.commands.clear()
+        self.spin_for(0.15)
+        self.accept_pose()
+        self.send_goal(Pose2D(0.0, 0.0, 0.0))
+        return self.drive(RECOVERY_POSES + 1)[-1]
+
+    def accept_pose(self) -> None:
+        assert self.spin_until(lambda: self.accept.service_is_ready(), 'accept_pose')
+        assert self.result(self.accept.call_async(Trigger.Request()), 'the reply').success
 
     def status_values(self) -> dict[str, str]:
         return {kv.key: kv.value for kv in self.statuses[-1].values}
@@ -124,7 +184,9 @@ def test_one_command_per_pose_as_the_core_computes_it(rig: Rig) -> None:
     offline.on_goal('map', (0.0, 0.0, 0.0), yaw_to_quaternion(0.0))
     poses = [Pose2D(-3.0 + 0.02 * k, 0.1, 0.05) for k in range(15)]
     for k, pose in enumerate(poses):
-        (answer,) = rig.drive(pose, 1)
+        rig.x = pose.x
+        offline.on_feedback(rig.wheels(), rig.stamp_ns, 0.1 * k)
+        answer = rig.answer(pose)
         expected = offline.on_pose('map', pose.x, pose.y, yaw_to_quaternion(pose.theta),
                                    0.1 * k)
         assert v_delta(answer) == pytest.approx(tuple(expected), abs=1e-12)
@@ -143,30 +205,36 @@ def test_one_command_per_pose_as_the_core_computes_it(rig: Rig) -> None:
 ])
 def test_a_refused_goal_leaves_the_truck_as_it_was(rig: Rig, frame, goal, quaternion,
                                                    words) -> None:
-    rig.send_goal(Pose2D(0.0, 0.0, 0.0))
-    before = rig.drive(Pose2D(-3.0, 0.0, 0.0), 3)[-1]
+    before = rig.start_driving()
     status = rig.send_goal(goal, frame, quaternion)
     assert status.level == DiagnosticStatus.WARN and words in status.message
-    after = rig.drive(Pose2D(-3.0, 0.0, 0.0), 1)[0]
-    assert rig.status_values()['goal_x'] == '0' and v_delta(after)[0] >= v_delta(before)[0]
+    after = rig.drive(1)[0]
+    assert rig.status_values()['goal_x'] == '0' and rig.status_values()['mode'] == 'forward'
+    assert v_delta(after)[0] > 0.5 and v_delta(before)[0] > 0.5       # driving on as before
+
+
+def controlled_stop(start: float, commands: list[JointState]) -> bool:
+    """The speeds fall at `limits.fault_deceleration` per period T, to zero."""
+    step = PARAMS['limits.fault_deceleration'] * PARAMS['period']
+    speeds = [start] + [v_delta(c)[0] for c in commands]
+    return speeds[-1] == 0.0 and all(
+        a - b == pytest.approx(min(step, a)) for a, b in itertools.pairwise(speeds) if a > 0.0)
 
 
 def test_an_empty_frame_goal_and_the_cancel_service_stop_the_truck(rig: Rig) -> None:
-    rig.send_goal(Pose2D(0.0, 0.0, 0.0))
-    assert v_delta(rig.drive(Pose2D(-3.0, 0.0, 0.0), 5)[-1])[0] > 0.0
+    v = v_delta(rig.start_driving())[0]
+    assert v > 0.0
     rig.send_goal(Pose2D(0.0, 0.0, 0.0), frame='')
-    assert v_delta(rig.drive(Pose2D(-3.0, 0.0, 0.0), 1)[0])[0] == 0.0
+    assert controlled_stop(v, rig.drive(12))
     assert rig.status_values()['mode'] == 'idle'
-    rig.send_goal(Pose2D(0.0, 0.0, 0.0))
-    rig.drive(Pose2D(-3.0, 0.0, 0.0), 5)
+    v = v_delta(rig.start_driving())[0]
     assert rig.spin_until(lambda: rig.cancel.service_is_ready(), 'the cancel service')
     assert rig.result(rig.cancel.call_async(Trigger.Request()), 'the cancel reply').success
-    assert v_delta(rig.drive(Pose2D(-3.0, 0.0, 0.0), 1)[0])[0] == 0.0
+    assert controlled_stop(v, rig.drive(12))
 
 
 def test_a_stale_pose_stops_the_truck_until_poses_return(rig: Rig) -> None:
-    rig.send_goal(Pose2D(0.0, 0.0, 0.0))
-    assert v_delta(rig.drive(Pose2D(-3.0, 0.0, 0.0), 5)[-1])[0] > 0.0
+    assert v_delta(rig.start_driving())[0] > 0.0
     rig.commands.clear()
     stop = rig.spin_until(lambda: next((c for c in rig.commands if v_delta(c)[0] == 0.0),
                                        None), 'a stop command', timeout=2.0)
@@ -174,20 +242,106 @@ def test_a_stale_pose_stops_the_truck_until_poses_return(rig: Rig) -> None:
     status = rig.spin_until(lambda: rig.statuses[-1].level == DiagnosticStatus.ERROR
                             and rig.statuses[-1], 'the fault status')
     assert 'stale pose' in status.message
-    answers = rig.drive(Pose2D(-3.0, 0.0, 0.0), 5)
+    answers = rig.drive(RECOVERY_POSES + 1)
+    assert v_delta(answers[RECOVERY_POSES // 2])[0] == 0.0     # fixes must agree a while
     assert v_delta(answers[-1])[0] > 0.0
     rig.spin_until(lambda: rig.statuses[-1].level == DiagnosticStatus.OK, 'an OK status')
 
 
-def test_a_pose_jump_stops_the_truck(rig: Rig) -> None:
-    rig.send_goal(Pose2D(0.0, 0.0, 0.0))
-    assert v_delta(rig.drive(Pose2D(-3.0, 0.0, 0.0), 5)[-1])[0] > 0.0
-    jumped = rig.drive(Pose2D(-1.0, 0.0, 0.0), 1)[0]
-    assert v_delta(jumped)[0] == 0.0
-    rig.spin_until(lambda: 'pose jump' in rig.statuses[-1].message, 'the fault status')
-    answers = rig.drive(Pose2D(-1.0, 0.0, 0.0), 6)
-    assert v_delta(answers[2])[0] == 0.0             # still distrusted
-    assert v_delta(answers[-1])[0] > 0.0             # five consistent poses: on again
+def test_stale_feedback_stops_the_truck(rig: Rig) -> None:
+    assert v_delta(rig.start_driving())[0] > 0.0
+    rig.feedback = False
+    try:
+        answers = rig.drive(15)
+        assert v_delta(answers[-1])[0] == 0.0
+        assert 'stale feedback' in rig.statuses[-1].message
+    finally:
+        rig.feedback = True
+    answers = rig.drive(RECOVERY_POSES + 1)
+    assert v_delta(answers[-1])[0] > 0.0
+
+
+def test_a_pose_off_the_wheels_stops_the_truck_until_it_is_back_or_accepted(rig: Rig) -> None:
+    assert v_delta(rig.start_driving())[0] > 0.0
+    off = rig.drive(RECOVERY_POSES + 5, offset=1.0)   # 1 m that the wheels never rolled
+    assert v_delta(off[-1])[0] == 0.0
+    assert 'pose disagrees with the wheels' in rig.statuses[-1].message
+    back = rig.drive(RECOVERY_POSES + 1)   # the offset has gone
+    assert v_delta(back[-1])[0] > 0.0
+    rig.drive(2, offset=1.0)
+    assert 'pose disagrees' in rig.statuses[-1].message
+    rig.accept_pose()
+    accepted = rig.drive(2, offset=1.0)                 # the operator's word
+    assert v_delta(accepted[-1])[0] > 0.0 and rig.statuses[-1].level == DiagnosticStatus.OK
+
+
+@pytest.fixture(scope='module')
+def guarded(tmp_path_factory) -> Iterator[Rig]:
+    """A second controller on simulated time, taking goals only from this test's node."""
+    processes = Processes(tmp_path_factory.mktemp('guarded'))
+    try:
+        r = Rig(processes, 'guarded', {'use_sim_time': True},
+                own_params='goal_senders: controller_test')
+        yield r
+        r.close()
+    finally:
+        processes.stop_all()
+
+
+def test_use_sim_time_without_a_clock_still_stops_on_a_stale_pose(guarded: Rig) -> None:
+    """Simulated time changes the stamps, never whether the checks run."""
+    assert v_delta(guarded.start_driving())[0] > 0.0
+    guarded.statuses.clear()
+    status = guarded.spin_until(lambda: next(
+        (s for s in guarded.statuses if 'stale pose' in s.message), None),
+        'the stale-pose fault without /clock', timeout=2.0)
+    assert status.level == DiagnosticStatus.ERROR
+
+
+def test_goals_come_only_from_the_allowed_senders(guarded: Rig) -> None:
+    assert guarded.send_goal(Pose2D(1.0, 0.0, 0.0)).level != DiagnosticStatus.WARN
+    stranger = RosTestNode('stranger')
+    try:
+        pub = stranger.node.create_publisher(PoseStamped, f'{guarded.ns}/goal_pose', 10)
+        guarded.spin_until(lambda: pub.get_subscription_count() and 'stranger' in [
+            name for name, _ in guarded.node.get_node_names_and_namespaces()],
+            'the stranger to be known in the graph')
+
+
+        def refused() -> bool:        # once the controller's graph shows the stranger too
+            guarded.send_goal(Pose2D(2.0, 0.0, 0.0))
+            return 'not in goal_senders: /stranger' in guarded.status_values()['last_refusal']
+
+        guarded.spin_until(refused, 'the goal refused while the stranger publishes')
+        values = guarded.status_values()
+        assert values['goal_x'] == '1'
+    finally:
+        stranger.close()
+
+
+def test_a_second_publisher_of_drive_command_stops_the_truck(rig: Rig) -> None:
+    assert v_delta(rig.start_driving())[0] > 0.0
+    intruder = RosTestNode('intruder')
+    try:
+        intruder.node.create_publisher(JointState, f'{rig.ns}/drive_command', 10)
+        status = rig.spin_until(lambda: next(
+            (s for s in rig.statuses if 'foreign commander' in s.message), None),
+            'the foreign-commander fault', timeout=3.0)
+        assert status.level == DiagnosticStatus.ERROR
+        assert v_delta(rig.drive(12)[-1])[0] == 0.0
+        assert '/intruder' in rig.statuses[-1].message      # named once the graph knows it
+    finally:
+        intruder.close()
+    answers = rig.drive(RECOVERY_POSES + 2)
+    assert v_delta(answers[-1])[0] > 0.0                       # gone: on again
+
+
+def test_odometry_is_published_in_the_odom_frame(rig: Rig) -> None:
+    rig.odom.clear()
+    msg = rig.spin_until(lambda: rig.odom and rig.odom[-1], 'an odom message')
+    assert (msg.header.frame_id, msg.child_frame_id) == ('odom', 'base_link')
+    q = msg.pose.pose.orientation
+    assert q.x == q.y == 0.0 and q.z ** 2 + q.w ** 2 == pytest.approx(1.0)
 
 
 def test_a_parameter_change_breaking_section_4_is_refused(rig: Rig) -> None:
@@ -206,10 +360,12 @@ def test_a_parameter_change_breaking_section_4_is_refused(rig: Rig) -> None:
 
 def test_limits_and_pose_checks_are_read_only_at_run_time(rig: Rig) -> None:
     assert rig.spin_until(lambda: rig.params.services_are_ready(), 'the parameter services')
-    names = ('limits.a_max', 'limits.delta_rate_max', 'pose_timeout', 'workspace.x_max')
-    results = rig.result(rig.params.set_parameters([Parameter(n, value=1.9) for n in names]),
+    names = ('limits.a_max', 'limits.delta_rate_max', 'limits.fault_deceleration',
+             'pose_timeout', 'feedback_timeout', 'pose_check.position_margin',
+             'pose_check.recovery_time', 'workspace.x_max')
+    results = rig.result(rig.params.set_parameters([Parameter(n, value=0.4) for n in names]),
                          'the parameter reply').results
     assert [r.successful for r in results] == [False] * len(names)
     assert all('read-only' in r.reason for r in results), [r.reason for r in results]
     got = rig.result(rig.params.get_parameters(list(names)), 'the parameter values')
-    assert [v.double_value for v in got.values] == [1.0, 1.5, 0.3, 50.0]
+    assert [v.double_value for v in got.values] == [PARAMS[n] for n in names]

@@ -54,7 +54,7 @@ def test_every_shared_value_of_the_shipped_file_is_declared_by_some_node():
 
 SAFETY = {
     'configuration_controller': ('truck.', 'limits.', 'workspace.', 'pose_timeout',
-                                 'jump_margin'),
+                                 'feedback_timeout', 'pose_check.'),
     'plc_bridge': ('truck.', 'limits.', 'send_rate', 'command_timeout', 'feedback_timeout'),
     'nav200_driver': ('truck.',),
 }

@@ -14,11 +14,13 @@ import time
 from process_harness import Processes, ros_args, running
 import pytest
 from ros_harness import namespace, RosTestNode
+from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
 
 from forklift_nav.core.drive_joints import DriveJoints
 from forklift_nav.core.geometry import wrap_angle
 from forklift_nav.core.parameters import CONTROLLER
+from forklift_nav.ros.messages import drive_command_message
 from forklift_nav.tools.bringup import build_parser, Graph, Observer
 from forklift_nav.tools.send_goal import goal_message
 
@@ -120,6 +122,29 @@ def test_a_pulled_nav200_cable_stops_the_truck_and_it_resumes(truck: Truck) -> N
     truck.tester.spin_until(lambda: truck.speed() > 0.05, 'the truck to drive on',
                             timeout=20.0)
     assert truck.send_goal('-2', '2.5', '0') == 0          # and on to the goal
+
+
+def test_a_foreign_drive_command_publisher_does_not_move_the_idle_truck(truck: Truck) -> None:
+    """A stray publisher at 20 Hz asking for 1 m/s: the bridge blocks it, the truck stands."""
+    truck.tester.spin_until(lambda: truck.speed() < 1e-3, 'the truck to stand', timeout=20.0)
+    before = truck.watch.true_pose
+    intruder = RosTestNode('intruder')
+    joints = DriveJoints.from_params(PARAMS)
+    pub = intruder.node.create_publisher(JointState, f'{truck.ns}/drive_command', 10)
+    moved = 0.0
+    try:
+        end = time.monotonic() + 3.0
+        while time.monotonic() < end:
+            pub.publish(drive_command_message(joints, 1.0, 0.0,
+                                              intruder.node.get_clock().now().to_msg()))
+            truck.tester.spin_for(0.05)
+            moved = max(moved, math.dist(truck.watch.true_pose[:2], before[:2]))
+        assert truck.watch.status.level == b'\x02'
+        assert 'foreign commander' in truck.watch.status.message
+    finally:
+        intruder.close()
+    print(f'foreign drive_command at 20 Hz for 3 s: the idle truck moved {moved * 1e3:.1f} mm')
+    assert moved <= 0.05
 
 
 def test_two_trucks_under_namespaces_do_not_cross(truck: Truck, tester, tmp_path) -> None:

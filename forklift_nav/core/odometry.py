@@ -1,0 +1,115 @@
+"""Wheel odometry: O_b dead-reckoned from the drive wheel's encoder and the steering angle.
+
+`WheelOdometry` integrates the kinematics (16)-(18) over the measured motion of the rear
+wheel: the wheel turns by d_phi between two `drive_feedback` samples, so it rolls
+ds_w = r_r d_phi, O_b moves ds_w cos(delta) along the heading and the heading turns by
+-ds_w sin(delta) / l (the steering angle taken as the mean of the two samples). It integrates
+the encoder's running angle rather than the speed, so a gap in the feedback (a restarted bridge,
+an unplugged cable) still counts every metre the wheel rolled: the PLC's count runs on. The
+pose is in the `odom` frame of REP-105 (its origin where the odometry started), child
+`base_link` = O_b.
+
+It keeps a short history, so that `at` gives the odometry at the stamp of a NAV200 fix (the
+feedback and the fixes come at their own rates): `core.pose_check` compares each fix with it.
+Plain Python, no ROS.
+"""
+from __future__ import annotations
+
+from collections import deque
+import math
+from typing import NamedTuple
+
+from forklift_nav.core.drive_joints import DriveState
+from forklift_nav.core.geometry import Pose2D
+
+HISTORY = 2.0        # [s] of samples kept for `at`
+EXTRAPOLATE = 0.2    # [s] a stamp this far past the last sample is extrapolated at its speed
+
+
+class OdometrySample(NamedTuple):
+    """The odometry at one feedback sample."""
+
+    stamp_ns: int
+    pose: Pose2D          # of O_b in `odom`
+    distance: float       # [m] path length of O_b since the start (never decreases)
+    turned: float         # [rad] sum of |heading changes| since the start
+    v: float              # [m/s] measured wheel speed
+    delta: float          # [rad] measured steering angle
+
+
+class WheelOdometry:
+    """Feed `update` with every `drive_feedback` sample; read `latest` or `at(stamp)`."""
+
+    def __init__(self, wheelbase: float) -> None:
+        self.wheelbase = wheelbase
+        self._history: deque[OdometrySample] = deque()
+        self._wheel_angle = 0.0
+
+    @property
+    def latest(self) -> OdometrySample | None:
+        """The newest sample (None before the first)."""
+        return self._history[-1] if self._history else None
+
+    def update(self, state: DriveState, wheel_radius: float, stamp_ns: int) -> OdometrySample:
+        """One feedback sample; returns the odometry after it.
+
+        A sample stamped before the last one is taken as a new reading with no time passed
+        (the motion still counts: the encoder saw it).
+        """
+        last = self.latest
+        if last is None:
+            sample = OdometrySample(stamp_ns, Pose2D(0.0, 0.0, 0.0), 0.0, 0.0, state.v,
+                                    state.delta)
+        else:
+            ds_w = wheel_radius * (state.wheel_angle - self._wheel_angle)
+            pose, ds = roll(last.pose, ds_w, 0.5 * (last.delta + state.delta), self.wheelbase)
+            sample = OdometrySample(max(stamp_ns, last.stamp_ns), pose, last.distance + ds,
+                                    last.turned + abs(pose.theta - last.pose.theta),
+                                    state.v, state.delta)
+        self._wheel_angle = state.wheel_angle
+        self._history.append(sample)
+        while sample.stamp_ns - self._history[0].stamp_ns > HISTORY * 1e9:
+            self._history.popleft()
+        return sample
+
+    def at(self, stamp_ns: int) -> OdometrySample | None:
+        """The odometry at a stamp: interpolated between samples, extrapolated a little.
+
+        Before the oldest sample kept, the oldest; past the newest, the newest moved on at its
+        measured speed for at most `EXTRAPOLATE` seconds (fixes may be stamped a feedback
+        period after the last sample that arrived).
+        """
+        if not self._history:
+            return None
+        newest = self._history[-1]
+        if stamp_ns >= newest.stamp_ns:
+            h = min((stamp_ns - newest.stamp_ns) * 1e-9, EXTRAPOLATE)
+            pose, ds = roll(newest.pose, newest.v * h, newest.delta, self.wheelbase)
+            return OdometrySample(stamp_ns, pose, newest.distance + ds,
+                                  newest.turned + abs(pose.theta - newest.pose.theta),
+                                  newest.v, newest.delta)
+        if stamp_ns <= self._history[0].stamp_ns:
+            return self._history[0]
+        after = newest
+        for before in reversed(self._history):     # fixes are stamped near the newest
+            if before.stamp_ns <= stamp_ns:
+                break
+            after = before
+        w = (stamp_ns - before.stamp_ns) / (after.stamp_ns - before.stamp_ns)
+
+        def between(a: float, b: float) -> float:
+            return a + w * (b - a)
+
+        pose = Pose2D(*(between(a, b) for a, b in zip(before.pose, after.pose, strict=True)))
+        return OdometrySample(stamp_ns, pose, between(before.distance, after.distance),
+                              between(before.turned, after.turned), after.v, after.delta)
+
+
+def roll(pose: Pose2D, ds_w: float, delta: float, wheelbase: float) -> tuple[Pose2D, float]:
+    """O_b after the drive wheel rolls ds_w [m] at steering delta; and |ds| of O_b."""
+    d_theta = -ds_w * math.sin(delta) / wheelbase                                   # (18)
+    ds = ds_w * math.cos(delta)
+    heading = pose.theta + 0.5 * d_theta
+    return Pose2D(pose.x + ds * math.cos(heading),                                  # (16)
+                  pose.y + ds * math.sin(heading),                                  # (17)
+                  pose.theta + d_theta), abs(ds)

@@ -1,0 +1,76 @@
+"""Wheel odometry against the kinematics (16)-(18) of the simulator's body, without DDS."""
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from forklift_nav.core.drive_joints import DriveState
+from forklift_nav.core.geometry import compose, Pose2D, relative
+from forklift_nav.core.odometry import EXTRAPOLATE, HISTORY, WheelOdometry
+from forklift_nav.sim.plant import Body, PlantParams
+
+PLANT = PlantParams.from_config()
+R = PLANT.wheel_radius
+FEEDBACK = 0.04          # [s] the PLC's feedback period
+
+
+def roll_along(v: float, delta_of_t, seconds: float) -> tuple[WheelOdometry, Body]:
+    """A body (no slip) and the odometry of its wheel, sampled every FEEDBACK."""
+    body = Body(PLANT, 0.0, 0.0, 0.0, slip=False)
+    odometry = WheelOdometry(PLANT.wheelbase)
+    wheel, h = 0.0, 0.001
+    for k in range(round(seconds / FEEDBACK) + 1):
+        t = k * FEEDBACK
+        odometry.update(DriveState(v, delta_of_t(t), 0.0, wheel), R, round(t * 1e9))
+        for _ in range(round(FEEDBACK / h)):
+            body.advance(v, delta_of_t(t), h)
+            wheel += v * h / R
+    return odometry, body
+
+
+@pytest.mark.parametrize('delta', [0.0, 0.3, -0.6])
+def test_odometry_follows_the_body_on_arcs(delta: float) -> None:
+    odometry, body = roll_along(1.0, lambda t: delta, 4.0)
+    last = odometry.latest
+    # The body moved on for one feedback period after the last sample.
+    moved = odometry.at(last.stamp_ns + round(FEEDBACK * 1e9))
+    assert moved.pose == pytest.approx((body.x, body.y, body.theta), abs=2e-3)
+    assert moved.distance == pytest.approx(4.04 * math.cos(delta), rel=1e-3)
+
+
+def test_turning_in_place_turns_and_rolls_nowhere() -> None:
+    odometry, _ = roll_along(0.5, lambda t: 0.5 * math.pi, 2.0)
+    pose = odometry.latest.pose
+    assert math.hypot(pose.x, pose.y) < 1e-9 and odometry.latest.distance < 1e-9
+    assert pose.theta == pytest.approx(-0.5 * 2.0 / PLANT.wheelbase, rel=1e-6)   # (18)
+    assert odometry.latest.turned == pytest.approx(abs(pose.theta))
+
+
+def test_a_gap_in_the_feedback_still_counts_what_the_wheel_rolled() -> None:
+    odometry = WheelOdometry(PLANT.wheelbase)
+    odometry.update(DriveState(1.0, 0.0, 0.0, 0.0), R, 0)
+    odometry.update(DriveState(0.0, 0.0, 0.0, 3.0 / R), R, 5 * 10**9)   # 5 s later, 3 m on
+    assert odometry.latest.pose.x == pytest.approx(3.0)
+
+
+def test_at_interpolates_and_extrapolates_only_a_little() -> None:
+    odometry = WheelOdometry(PLANT.wheelbase)
+    odometry.update(DriveState(1.0, 0.0, 0.0, 0.0), R, 0)
+    odometry.update(DriveState(1.0, 0.0, 0.0, 0.1 / R), R, 100_000_000)
+    assert odometry.at(50_000_000).pose.x == pytest.approx(0.05)
+    assert odometry.at(-1).pose.x == 0.0
+    late = odometry.at(100_000_000 + 10 * 10**9)                       # 10 s without feedback
+    assert late.pose.x == pytest.approx(0.1 + EXTRAPOLATE)
+
+
+def test_the_history_is_bounded() -> None:
+    odometry = WheelOdometry(PLANT.wheelbase)
+    for k in range(1000):
+        odometry.update(DriveState(0.0, 0.0, 0.0, 0.0), R, k * 40_000_000)
+    assert odometry.at(0).stamp_ns >= (999 * 0.04 - HISTORY) * 1e9
+
+
+def test_relative_and_compose_are_inverse() -> None:
+    a, b = Pose2D(1.0, -2.0, 0.7), Pose2D(-0.5, 3.0, -2.0)
+    assert compose(a, relative(a, b)) == pytest.approx(b)
