@@ -17,6 +17,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from forklift_nav.core.drive_joints import DriveState, JointStateRefused
+from forklift_nav.core.health import LogLevel
 from forklift_nav.plc.diagnostics import health_reports
 from forklift_nav.plc.parameters import PLC_BRIDGE
 from forklift_nav.plc.protocol import Feedback
@@ -45,8 +46,9 @@ class PlcBridge(Node):
                          durability=DurabilityPolicy.VOLATILE)
         self._feedback_pub = WorkerPublisher(
             self, self.create_publisher(JointState, 'drive_feedback', qos), 'drive_feedback')
+        self._log = session_log(self.get_logger())
         self._session = PlcSession(port, baudrate, config, self._publish_feedback,
-                                   log=session_log(self.get_logger()))
+                                   log=self._log_and_tell)
         subscription = self.create_subscription(JointState, 'drive_command',
                                                 self._on_drive_command, qos)
         topic = subscription.topic_name                 # resolved: namespace and remapping
@@ -62,6 +64,15 @@ class PlcBridge(Node):
         self.get_logger().info(f'PLC link on {port} at {baudrate} bit/s, '
                                f'{config.send_rate:g} Hz command frames; drive_command from '
                                f'{self._commander.commander} only')
+
+    def _log_and_tell(self, level: LogLevel, message: str) -> None:
+        """Log a session's line (from its worker, once started); tell an error at once.
+
+        An error goes to /diagnostics now, not at the next period.
+        """
+        self._log(level, message)
+        if level == 'error':
+            self._diagnostics.publish(health_reports(self._session.snapshot(consume=False)))
 
     def _apply_parameters(self, values: dict[str, Any], _changes: list[Parameter]) -> None:
         self._session.configure(BridgeConfig.from_params(values))

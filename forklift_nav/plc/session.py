@@ -299,6 +299,7 @@ class PlcSession:
         if now < deadline:                              # woken early: maybe by a new set point
             worker.drain()
         self._check_feedback_age(now)
+        self._check_command_age(now)
 
     def _open(self) -> bool:
         link = self._link
@@ -414,6 +415,16 @@ class PlcSession:
         if (since is not None and self._link.is_open and now - since > timeout
                 and self._faults.record('feedback', f'no feedback for {now - since:.2f} s')):
             self._log('error', f'no feedback from the PLC for {timeout} s')
+
+    def _check_command_age(self, now: float) -> None:
+        """A stale drive_command (the commander went silent) is logged once, and its end."""
+        with self._lock:
+            stale, age = self._commander.stale(now), self._commander.age(now)
+        if stale and self._faults.record('stale', f'drive_command {age:.2f} s old'):
+            self._log('error', f'no drive_command for {self._config.command_timeout:g} s: '
+                      'sending zero speed (the commander is silent)')
+        elif not stale and self._faults.clear('stale'):
+            self._log('info', 'drive_command again')
 
     def _emit(self, lines: list[tuple[LogLevel, str]]) -> None:
         """Log outside the lock: a slow logger must not hold up `submit`."""
