@@ -58,8 +58,10 @@ from forklift_nav.ros.parameters import declare, ParameterGuard
 from forklift_nav.ros.publisher_check import (
     CommanderCheck,
     describe,
+    DISCOVERY_GRACE,
     foreign_publishers,
     graph_publishers,
+    UNKNOWN_NAME,
 )
 
 LEVELS = {'ok': OK, 'warn': WARN, 'error': ERROR}
@@ -89,6 +91,7 @@ class ConfigurationControllerNode(Node):
             lambda: graph_publishers(self, self._command_pub.topic_name),
             self._command_pub.topic_name, self.get_fully_qualified_name())
         self._goal_topic = self.resolve_topic_name('goal_pose')
+        self._pending_goal: tuple[PoseStamped, float] | None = None
         self.create_service(Trigger, '~/cancel', self._on_cancel)
         self.create_service(Trigger, '~/accept_pose', self._on_accept_pose)
         # The timeouts are checked at every feedback sample (25 Hz) and, should everything go
@@ -130,16 +133,30 @@ class ConfigurationControllerNode(Node):
         self.supervisor.set_foreign_commander('' if verdict.accept or verdict.pending
                                               else verdict.reason)
 
-    def _foreign_goal_senders(self) -> str:
+    def _foreign_goal_senders(self) -> tuple[str, bool]:
+        """The publishers of goal_pose not in `goal_senders`; whether all are undiscovered.
+
+        A node's name reaches the graph a few milliseconds after its data can.
+        """
         allowed = [n.strip() for n in self._params['goal_senders'].split(',') if n.strip()]
         if not allowed:
-            return ''
+            return '', False
         foreign = foreign_publishers(graph_publishers(self, self._goal_topic), allowed)
-        return ', '.join(describe(p) for p in foreign)
+        return (', '.join(describe(p) for p in foreign),
+                bool(foreign) and all(p[0] == UNKNOWN_NAME for p in foreign))
 
     def _on_goal(self, msg: PoseStamped) -> None:
+        self._pending_goal = None
+        self._decide_goal(msg, self._now() + DISCOVERY_GRACE)
+
+    def _decide_goal(self, msg: PoseStamped, deadline: float) -> None:
+        """Take or refuse a goal; one whose sender is not discovered yet waits (the tick)."""
         p, q = msg.pose.position, msg.pose.orientation
-        foreign = self._foreign_goal_senders()
+        foreign, undiscovered = self._foreign_goal_senders()
+        if undiscovered and self._now() < deadline:
+            self._pending_goal = (msg, deadline)
+            return
+        self._pending_goal = None
         if foreign:
             accepted, why = False, self.supervisor.refuse_goal(
                 f'goal refused: {self._goal_topic} has publishers not in goal_senders: '
@@ -192,6 +209,8 @@ class ConfigurationControllerNode(Node):
         self._check_timeouts()
 
     def _on_tick(self) -> None:
+        if self._pending_goal is not None:
+            self._decide_goal(*self._pending_goal)
         had_fault = dict(self.supervisor.faults)
         self._check_commanders()
         self._log_fault_change(had_fault)
