@@ -67,5 +67,12 @@ def stop_command(previous: DriveCommand, limits: Limits, period: float) -> Drive
     (from 1.5 m/s at 1.5 m/s^2: 1 s, 0.75 m), then stands; the PLC's e-stop chain and its
     watchdog act on their own (docs/plc-protocol.md).
     """
-    step = limits.fault_deceleration * period
-    return DriveCommand(previous.v - min(max(previous.v, -step), step), previous.delta)
+    return DriveCommand(slew(previous.v, 0.0, limits.fault_deceleration * period),
+                        previous.delta)
+
+
+def slew(current: float, target: float, max_step: float) -> float:
+    """`target`, but no further than `max_step` from `current` (a symmetric rate limit)."""
+    if abs(target - current) <= max_step:
+        return target                   # exactly: a ramp that has met its target has ended
+    return current + (max_step if target > current else -max_step)

@@ -275,7 +275,8 @@ class Supervisor:
         timeout = self.config.feedback_timeout
         if self._last_feedback_time is None and self.controller.goal is None:
             return                        # nothing heard and nothing to do: no fault
-        stale = self._last_feedback_time is None or now - self._last_feedback_time > timeout
+        stale = self._last_feedback_time is None or self._stale(self._last_feedback_time, now,
+                                                                  timeout)
         if stale and self._raise(STALE_FEEDBACK,
                                  f'stale feedback: no drive_feedback for more than {timeout:g} s'):
             self.pose_check.distrust()
@@ -285,7 +286,7 @@ class Supervisor:
         timeout = self.config.pose_timeout
         if self._last_pose_time is None and self.controller.goal is None:
             return None                   # nothing heard yet and nothing to do: no fault
-        if self._last_pose_time is None or now - self._last_pose_time > timeout:
+        if self._last_pose_time is None or self._stale(self._last_pose_time, now, timeout):
             self._raise(STALE_POSE, f'stale pose: none for more than {timeout:g} s')
         self._check_feedback(now)
         if self.faults.keys() & {STALE_POSE, STALE_FEEDBACK, TRACKING, FOREIGN}:

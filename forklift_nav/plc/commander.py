@@ -9,6 +9,7 @@ from __future__ import annotations
 import enum
 import math
 
+from forklift_nav.core.limits import slew
 from forklift_nav.core.parameters import A_MAX, FAULT_DECELERATION
 from forklift_nav.plc.protocol import (
     COMMAND_PERIOD,
@@ -18,7 +19,7 @@ from forklift_nav.plc.protocol import (
     MIN_COMMAND_GAP,
     wrap_int32,
 )
-from forklift_nav.plc.ramp import ramp_toward, slew, stop_start
+from forklift_nav.plc.ramp import ramp_toward, stop_start
 
 
 class Hold(enum.Enum):

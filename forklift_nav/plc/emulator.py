@@ -23,6 +23,7 @@ import threading
 import time
 from typing import Any
 
+from forklift_nav.core.limits import slew
 from forklift_nav.plc.parameters import PLC_BRIDGE
 from forklift_nav.plc.protocol import (
     ANGLE_SCALE,
@@ -44,7 +45,7 @@ from forklift_nav.plc.protocol import (
     WATCHDOG_TIMEOUT,
     wrap_int32,
 )
-from forklift_nav.plc.ramp import A_STOP, slew
+from forklift_nav.plc.ramp import A_STOP
 from forklift_nav.ports.pty_device import PtyDevice
 from forklift_nav.sim.plant import Actuators, PlantParams
 

@@ -3,7 +3,7 @@
 Two rules, one per end of the link (docs/plc-protocol.md, PLC-15 and PC-9):
 
 - the PLC passes its speed set point through a ramp generator, |dv_sp/dt| <= A_STOP in every
-  state, as the drive of a real traction controller does: `slew`;
+  state, as the drive of a real traction controller does: `core.limits.slew`;
 - the PC, on re-arm, ramps the v_d it sends from the measured wheel speed up to the set point
   at `limits.a_max`, but follows at once anything nearer standstill: `ramp_toward`. Its
   controlled stop (a blocked `drive_command`) starts at `stop_start` and slews to zero.
@@ -12,14 +12,9 @@ Speeds in m/s, steps in m/s per call (the rate times the time since the last cal
 """
 from __future__ import annotations
 
+from forklift_nav.core.limits import slew
+
 A_STOP = 1.5    # [m/s^2] the PLC's ramp (a category-1 stop): equal to limits.fault_deceleration
-
-
-def slew(current: float, target: float, max_step: float) -> float:
-    """`target`, but no further than `max_step` from `current` (a symmetric rate limit)."""
-    if abs(target - current) <= max_step:
-        return target                   # exactly: a ramp that has met its target has ended
-    return current + (max_step if target > current else -max_step)
 
 
 def toward_zero(current: float, target: float) -> float:
@@ -38,9 +33,8 @@ def ramp_toward(current: float, target: float, max_step: float) -> float:
     What slows the wheel down happens at once (`toward_zero`); what speeds it up (away from
     standstill) is limited to `max_step`. A change of direction is a stop, then a ramp.
     """
-    start = toward_zero(current, target) if abs(target) < abs(current) or \
-        current * target < 0.0 else current
-    return slew(start, target, max_step)
+    slowing = abs(target) < abs(current) or current * target < 0.0
+    return slew(toward_zero(current, target) if slowing else current, target, max_step)
 
 
 def stop_start(sent: float, measured: float) -> float:
