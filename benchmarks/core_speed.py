@@ -44,8 +44,7 @@ def recorded_drive() -> Drive:
         for j in range(1, 11):
             truck.step(v, delta)
             if j % 4 == 0 or j == 10:       # 25 Hz, about 2.5 samples per pose
-                a = truck.actuators
-                samples.append(DriveState(a.v, a.delta, a.delta_rate, a.wheel_angle))
+                samples.append(truck.actuators.drive_state())
         drive.append((pose, samples))
     return drive
 

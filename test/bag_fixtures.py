@@ -109,9 +109,8 @@ class SimTruck:
         if self.published:
             for _ in range(round(0.1 * self.plant.inner_rate)):
                 self.truck.step(*self.command)
-        a = self.truck.actuators
         self.feedback_pub.publish(drive_feedback_message(
-            DriveJoints(), DriveState(a.v, a.delta, a.delta_rate, a.wheel_angle),
+            DriveJoints(), self.truck.actuators.drive_state(),
             self.ros.node.get_clock().now().to_msg()))
         msg = self._message(*self.truck.measure())
         self.pose_pub.publish(msg)
@@ -282,8 +281,7 @@ def write_drive_bag(path: Path, storage: str = 'mcap', namespace: str = '',
     goal_sent, reached_ns, command = False, None, (0.0, 0.0)
 
     def feedback(ns: int) -> None:
-        a = truck.actuators
-        state = DriveState(a.v, a.delta, a.delta_rate, a.wheel_angle)
+        state = truck.actuators.drive_state()
         events.append(('drive_feedback', ns, feedback_message(ns, state)))
         sup.on_feedback(state, ns, ns * 1e-9)
 

@@ -38,6 +38,7 @@ from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data, QoSProfile
+from rclpy.time import Time
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
@@ -174,7 +175,7 @@ class ConfigurationControllerNode(Node):
     def _on_pose(self, msg: PoseStamped) -> None:
         p, q, t = msg.pose.position, msg.pose.orientation, msg.header.stamp
         had_fault = dict(self.supervisor.faults)
-        stamp_ns = t.sec * 10**9 + t.nanosec
+        stamp_ns = Time.from_msg(t).nanoseconds
         command = self.supervisor.on_pose(msg.header.frame_id, p.x, p.y,
                                           (q.x, q.y, q.z, q.w), self._now(), stamp_ns or None)
         if command is None:
@@ -196,7 +197,7 @@ class ConfigurationControllerNode(Node):
                                       throttle_duration_sec=5.0)
             return
         t = msg.header.stamp
-        stamp_ns = t.sec * 10**9 + t.nanosec or self.get_clock().now().nanoseconds
+        stamp_ns = Time.from_msg(t).nanoseconds or self.get_clock().now().nanoseconds
         had_fault = dict(self.supervisor.faults)
         sample = self.supervisor.on_feedback(state, stamp_ns, self._now())
         self._log_fault_change(had_fault)

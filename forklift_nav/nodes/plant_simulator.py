@@ -38,7 +38,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
 
-from forklift_nav.core.drive_joints import DriveJoints, DriveState, JointStateRefused
+from forklift_nav.core.drive_joints import DriveJoints, JointStateRefused
 from forklift_nav.core.geometry import Pose2D
 from forklift_nav.core.health import HealthReport, OK
 from forklift_nav.nav200.emulator import Nav200Emulator
@@ -218,10 +218,8 @@ class PlantSimulator(Node):
             time.sleep(max(0.0, next_wall - time.monotonic()))
 
     def _publish_feedback(self) -> None:
-        a = self.actuators
         self._feedback_pub.publish(drive_feedback_message(
-            self._joints, DriveState(a.v, a.delta, a.delta_rate, a.wheel_angle),
-            self._stamp()))
+            self._joints, self.actuators.drive_state(), self._stamp()))
 
     # --- both --------------------------------------------------------------------------
 

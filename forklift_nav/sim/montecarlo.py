@@ -19,7 +19,6 @@ from typing import Any
 import numpy as np
 
 from forklift_nav.core.controller import Mode
-from forklift_nav.core.drive_joints import DriveState
 from forklift_nav.core.geometry import Pose2D, yaw_to_quaternion
 from forklift_nav.core.parameters import CONTROLLER
 from forklift_nav.core.supervisor import Supervisor, SupervisorConfig
@@ -124,9 +123,7 @@ def run_batch(cases: Sequence[Case], *, law: str = 'robust', duration: float = 6
 
 def _feed(supervisor: Supervisor, truck: Truck, i: int, stamp_ns: int, now: float) -> None:
     """Truck i's drive state, as the PLC reports it, to its supervisor."""
-    a = truck.actuators
-    supervisor.on_feedback(DriveState(float(a.v[i]), float(a.delta[i]), 0.0,
-                                      float(a.wheel_angle[i])), stamp_ns, now)
+    supervisor.on_feedback(truck.actuators.drive_state(i), stamp_ns, now)
 
 
 def _errors(truck: Truck, goals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

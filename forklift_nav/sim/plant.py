@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from forklift_nav.core.drive_joints import DriveState
 from forklift_nav.sim.parameters import PLANT_SIMULATOR
 
 
@@ -174,6 +175,11 @@ class Actuators:
         self._b_delta = (params.motor_torque_constant / params.motor_resistance
                          * params.motor_emf_constant / params.inertia_steer)
         self._steer_gains = first_order_gains(self._b_delta, params.inner_period)
+
+    def drive_state(self, i: int | None = None) -> DriveState:
+        """What the PLC reports of the wheel (of truck `i` of a batch): `drive_feedback`."""
+        at = (lambda x: float(x)) if i is None else (lambda x: float(x[i]))
+        return DriveState(at(self.v), at(self.delta), at(self.delta_rate), at(self.wheel_angle))
 
     def step(self, v_d: Any, delta_d: Any) -> tuple[Any, Any]:
         """One PLC period with set points (v_d, delta_d); return the period's mean (v, delta)."""
