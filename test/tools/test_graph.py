@@ -42,8 +42,9 @@ class Truck:
         self.watch = Observer(tester.node, self.ns, DriveJoints.from_params(PARAMS))
         self.cable = tester.node.create_client(SetBool,
                                                f'{self.ns}/plant_simulator/nav200_connected')
-        tester.spin_until(lambda: self.watch.true_pose and self.watch.status,
-                          f'{tag} to come up', timeout=30.0)
+        # A pose received means the driver's publisher is discovered, not only the simulator's.
+        tester.spin_until(lambda: self.watch.true_pose and self.watch.status
+                          and self.watch.pose is not None, f'{tag} to come up', timeout=30.0)
 
     def send_goal(self, *args: str, wait: bool = True, timeout: float = 90.0) -> int:
         """Run `send_goal` while spinning the test node; its exit code."""
@@ -151,9 +152,11 @@ def test_two_trucks_under_namespaces_do_not_cross(truck: Truck, tester, tmp_path
     other = Truck(tester, 'other', (-1.0, -3.0, 1.0), tmp_path)
     try:
         node = tester.node
+        # Discovery of the second graph's endpoints may trail its first messages.
+        tester.spin_until(lambda: node.count_subscribers(f'{other.ns}/drive_command') >= 1,
+                          "the other bridge's subscription")
         assert node.count_publishers(f'{truck.ns}/pose') == 1
         assert node.count_publishers(f'{other.ns}/pose') == 1
-        assert node.count_subscribers(f'{other.ns}/drive_command') >= 1
         mine = truck.watch.true_pose
         assert other.send_goal('-1', '-1', '1.5') == 0
         xy, yaw = other.error_to((-1.0, -1.0, 1.5))
