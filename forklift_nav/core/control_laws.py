@@ -13,6 +13,9 @@ Misprints of the paper, derived again from the Lyapunov function (49) and kept h
   cos(alpha))). `test_control_laws` shows V of Corollary 1 rising with the printed sign.
 - (79)-(80): +v'_2 inside the bracket contradicts (69), v2 = -l(... - v'_2), from which (71)
   and the proof follow. The (69) sign is used; with the printed one the robust term pushes V up.
+- (83)-(84): v'_1 of (74) belongs to the virtual truck (alpha - pi, phi - pi), so in real
+  coordinates v1 = k_v1 rho cos(alpha) - v'_1; (83) prints + v'_1. `configuration_law` flips
+  u1 as a whole; `test_control_laws` shows the printed + v'_1 raising dV/dt.
 - (73), (81), (85): w must be the direction in which v' enters dV/dt. From (70)-(72),
   dV/dt gains v'_1 (-rho cos a + (sin a / rho)(a'(1 + cos a) - phi)) + v'_2 cos(a) a'.
   We use w1 = rho times the first bracket (a positive scaling, so w . dV/dv' > 0 still holds and

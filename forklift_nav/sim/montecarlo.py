@@ -1,10 +1,12 @@
 """Monte Carlo of many drives at once: the plants step together as numpy arrays.
 
 Every truck has its own controller (ours or a peer's, as `scenario.make_controller` builds
-them) and its own noise; the plants of all trucks step in one `Truck` batch. A run counts as
-reached when its TRUE pose is within the tolerance at the end, and its time to goal is when it
-entered the tolerance for the last time, so controllers without a "reached" state (the bare
-laws, the peers) are judged alike. `supervised=True` puts each of our controllers behind the
+them) and its own noise (a per-sample draw, or its own bias, from the batch's seed); the plants
+of all trucks step in one `Truck` batch. The two times to the goal are those of
+`sim.scenario`: `time_to_reached` (the controller's `reached`) and `time_to_within_tolerance`
+(the TRUE pose's last entry into the controllers' tolerance, NaN if it ends outside). A batch
+is judged on the second, so that controllers without a "reached" state (the bare laws, the
+peers) are judged alike. `supervised=True` puts each of our controllers behind the
 node's `core.supervisor.Supervisor`, fed with the PLC's feedback every `FEEDBACK_PERIOD` and the
 stamped poses, so that a batch shows the checks raise no fault on honest, noisy, slipping
 drives (`faults` counts them).
@@ -43,29 +45,34 @@ def random_cases(n: int, seed: int = 0, half_width: float = 5.0) -> list[Case]:
 
 @dataclass
 class BatchResult:
-    """Per-run outcomes of a batch (arrays of length n)."""
+    """Per-run outcomes of a batch (arrays of length n); times as in `sim.scenario`."""
 
     final_xy_error: np.ndarray
     final_yaw_error: np.ndarray
-    time_to_goal: np.ndarray          # NaN where not reached
+    reached: np.ndarray                   # the controller reports reached at the end
+    time_to_reached: np.ndarray           # NaN where the controller never reported it
+    time_to_within_tolerance: np.ndarray  # NaN where the true pose ends outside
     path_length: np.ndarray
     direction_switches: np.ndarray
-    faults: np.ndarray                # faults the supervisor raised (0 when not supervised)
+    faults: np.ndarray                    # faults the supervisor raised (0 when not supervised)
 
-    def reached(self, xy_tolerance: float, yaw_tolerance: float) -> np.ndarray:
-        """True where the final true pose is within both tolerances."""
-        return ((self.final_xy_error <= xy_tolerance)
-                & (self.final_yaw_error <= yaw_tolerance))
+    @property
+    def within_tolerance(self) -> np.ndarray:
+        """True where the final true pose is within the controllers' tolerance."""
+        return ~np.isnan(self.time_to_within_tolerance)
 
 
 def run_batch(cases: Sequence[Case], *, law: str = 'robust', duration: float = 60.0,
-              noise: bool = True, slip: bool = True, seed: int = 0,
-              xy_tolerance: float = 0.02, yaw_tolerance: float = 0.01,
-              plant: PlantParams | None = None, supervised: bool = False,
+              noise: bool = True, noise_model: str = 'per-sample', slip: bool = True,
+              seed: int = 0, plant: PlantParams | None = None, supervised: bool = False,
               **overrides: Any) -> BatchResult:
-    """Simulate every case for `duration` seconds; `overrides` go to the controllers."""
+    """Simulate every case for `duration` seconds; `overrides` go to the controllers.
+
+    The tolerance is the controllers' (`xy_tolerance`, `yaw_tolerance`, overridable here).
+    """
     plant = plant or PlantParams.from_config()
     first = make_controller(law, **overrides)
+    xy_tolerance, yaw_tolerance = first.config.xy_tolerance, first.config.yaw_tolerance
     controllers = [first] + [type(first)(first.config) for _ in cases[1:]]
     period = controllers[0].config.gains.period
     inner = round(period * plant.inner_rate)
@@ -74,7 +81,8 @@ def run_batch(cases: Sequence[Case], *, law: str = 'robust', duration: float = 6
                     for c in controllers] if supervised else [])
     starts = np.array([c[0] for c in cases], dtype=float)
     goals = np.array([c[1] for c in cases], dtype=float)
-    truck = Truck(plant, tuple(starts.T), slip=slip, noise=noise, seed=seed)
+    truck = Truck(plant, tuple(starts.T), slip=slip, noise=noise, noise_model=noise_model,
+                  seed=seed)
     for i, (controller, goal) in enumerate(zip(controllers, goals, strict=True)):
         if supervised:
             _feed(supervisors[i], truck, i, 0, 0.0)
@@ -87,6 +95,7 @@ def run_batch(cases: Sequence[Case], *, law: str = 'robust', duration: float = 6
     switches = np.zeros(n, dtype=int)
     last_sign = np.zeros(n)
     entered = np.full(n, np.nan)
+    reached_at = np.full(n, np.nan)
     steps = round(duration / period)
     for k in range(steps):
         xs, ys, thetas = truck.measure()
@@ -97,6 +106,8 @@ def run_batch(cases: Sequence[Case], *, law: str = 'robust', duration: float = 6
                     round(k * period * 1e9))
             elif controller.mode is not Mode.REACHED:   # a reached goal holds its command
                 v_d[i], delta_d[i] = controller.step(Pose2D(xs[i], ys[i], thetas[i])).command
+            if controller.mode is Mode.REACHED and math.isnan(reached_at[i]):
+                reached_at[i] = round(k * period, 9)     # as `run_scenario` gives it
         forward = v_d * np.cos(delta_d)
         sign = np.where(np.abs(forward) < SWITCH_DEADBAND, 0.0, np.sign(forward))
         switches += (sign != 0) & (last_sign != 0) & (sign != last_sign)
@@ -111,14 +122,15 @@ def run_batch(cases: Sequence[Case], *, law: str = 'robust', duration: float = 6
                     _feed(supervisor, truck, i, round(t * 1e9), t)
         xy_error, yaw_error = _errors(truck, goals)
         inside = (xy_error <= xy_tolerance) & (yaw_error <= yaw_tolerance)
-        entered = np.where(inside, np.where(np.isnan(entered), (k + 1) * period, entered),
-                           np.nan)
+        now = round((k + 1) * period, 9)              # as `run_scenario` gives it
+        entered = np.where(inside, np.where(np.isnan(entered), now, entered), np.nan)
     xy_error, yaw_error = _errors(truck, goals)
     faults = np.array([s.faults_seen for s in supervisors] if supervised else np.zeros(n),
                       dtype=int)
-    return BatchResult(final_xy_error=xy_error, final_yaw_error=yaw_error,
-                       time_to_goal=entered, path_length=path, direction_switches=switches,
-                       faults=faults)
+    reached = np.array([c.mode is Mode.REACHED for c in controllers])
+    return BatchResult(final_xy_error=xy_error, final_yaw_error=yaw_error, reached=reached,
+                       time_to_reached=reached_at, time_to_within_tolerance=entered,
+                       path_length=path, direction_switches=switches, faults=faults)
 
 
 def _feed(supervisor: Supervisor, truck: Truck, i: int, stamp_ns: int, now: float) -> None:

@@ -7,7 +7,8 @@ Two parts, so the PLC emulator can own the first one:
 - `Body`: the kinematics (16)-(18) of O_b, the midpoint of the front axle, with the slip angle
   of Section 5.1.
 
-`Truck` joins them and adds the NAV200's bounded uniform noise. Every class steps one truck
+`PoseNoise` is the NAV200's bounded uniform error in one of the two readings of Section 5.1
+(`NOISE_MODELS`). `Truck` joins the three. Every class steps one truck
 (Python floats and `math`, fast for a single run) or many at once (numpy arrays, for Monte
 Carlo): the equations are written once against a small math namespace `xp`.
 """
@@ -22,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from forklift_nav.core.drive_joints import DriveState
-from forklift_nav.sim.parameters import PLANT_SIMULATOR
+from forklift_nav.sim.parameters import NOISE_MODELS, PLANT_SIMULATOR
 
 
 class _ScalarMath:
@@ -123,8 +124,12 @@ def stribeck_friction(rate: Any, coulomb: float, stribeck: float, scale: float,
                       viscous: float, xp: Any = SCALAR) -> Any:
     """Friction (92)-(93): Coulomb with a Stribeck dip and viscous damping, opposing `rate`.
 
-    (92)-(93) print exp(-v/v_s); the Stribeck term must be even in the speed, so this uses
-    exp(-|v|/v_s). The viscous term is written per unit of `rate` (the caller scales v/r_r).
+    (92)-(93) print the whole bracket times sgn(v), with exp(-v/v_s) and the viscous term
+    f^c v/r_r inside it. Both must be even in the speed for the friction to be odd, so this
+    uses exp(-|v|/v_s) and the viscous term |v|/r_r inside (v/r_r after the sgn): as printed,
+    the viscous part would push a reversing truck backwards, harder the faster it goes
+    (`test_plant`). Its coefficient is the 0.5 N s the text lists, not the 1.2 N of the f^c the
+    formula reuses. The viscous term is written per unit of `rate` (the caller scales v/r_r).
     """
     speed = xp.abs(rate)
     magnitude = coulomb - stribeck * (1.0 - xp.exp(-speed / scale)) + viscous * speed
@@ -260,14 +265,51 @@ class Body:
         self.theta = self.theta + theta_rate * h
 
 
+class PoseNoise:
+    """The NAV200's error of Section 5.1: uniform within (noise_xy, noise_xy, noise_theta).
+
+    The paper gives "random signals with bounds" and no more; two readings of it:
+
+    - `per-sample`: a fresh draw for every reading (white noise);
+    - `bias`: one draw per run (per truck of a batch) from the seed, held for every reading:
+      a constant offset, like a reflector map surveyed a little off. The laws then settle on
+      the measured goal, i.e. the true pose ends at minus the offset.
+
+    Only the bias reading reproduces the paper's figures (docs/results.md).
+    """
+
+    def __init__(self, params: PlantParams, model: str = 'per-sample', seed: int | None = 0,
+                 n: int | None = None) -> None:
+        if model not in NOISE_MODELS:
+            raise ValueError(f"noise model must be one of {', '.join(NOISE_MODELS)}, "
+                             f'not {model!r}')
+        self.model = model
+        self._bounds = (params.noise_xy, params.noise_xy, params.noise_theta)
+        self._rng = np.random.default_rng(seed)
+        self._n = n
+        self.bias = self._draw() if model == 'bias' else None
+
+    def _draw(self) -> tuple[Any, Any, Any]:
+        u = self._rng.uniform(-1.0, 1.0, 3 if self._n is None else (3, self._n))
+        if self._n is None:
+            u = u.tolist()      # Python floats: the scalar plant stays in `math`
+        return tuple(bound * ui for bound, ui in zip(self._bounds, u, strict=True))
+
+    def apply(self, x: Any, y: Any, theta: Any) -> tuple[Any, Any, Any]:
+        """The reading of the true pose (x, y, theta)."""
+        dx, dy, dtheta = self.bias if self.bias is not None else self._draw()
+        return x + dx, y + dy, theta + dtheta
+
+
 class Truck:
-    """The whole plant: `Actuators` + `Body` + the NAV200's bounded uniform noise.
+    """The whole plant: `Actuators` + `Body` + the NAV200's `PoseNoise`.
 
     `pose` is one (x, y, theta) of floats, or three arrays of length n for a batch.
     """
 
     def __init__(self, params: PlantParams, pose: Any, *, slip: bool = True,
-                 noise: bool = True, seed: int | None = 0) -> None:
+                 noise: bool = True, noise_model: str = 'per-sample',
+                 seed: int | None = 0) -> None:
         x, y, theta = pose
         batch = not isinstance(x, (int, float))
         n = len(x) if batch else None
@@ -275,8 +317,9 @@ class Truck:
         self.p = params
         self.actuators = Actuators(params, n)
         self.body = Body(params, as_state(x), as_state(y), as_state(theta), slip)
+        # Built (and the model checked) even without noise: a bad name fails alike either way.
+        self.pose_noise = PoseNoise(params, noise_model, seed, n)
         self.noise = noise
-        self._rng = np.random.default_rng(seed)
         self.n = n
         self.time = 0.0
 
@@ -292,13 +335,5 @@ class Truck:
         self.time += self.p.inner_period
 
     def measure(self) -> tuple[Any, Any, Any]:
-        """A NAV200 reading: the true pose plus uniform noise within (noise_xy, noise_theta)."""
-        x, y, theta = self.pose
-        if not self.noise:
-            return x, y, theta
-        p = self.p
-        size = 3 if self.n is None else (3, self.n)
-        u = self._rng.uniform(-1.0, 1.0, size)
-        if self.n is None:
-            u = u.tolist()
-        return (x + p.noise_xy * u[0], y + p.noise_xy * u[1], theta + p.noise_theta * u[2])
+        """A NAV200 reading: the true pose with the `PoseNoise` (exact without noise)."""
+        return self.pose_noise.apply(*self.pose) if self.noise else self.pose

@@ -1,11 +1,19 @@
 """Closed-loop simulation of one drive to a goal: the plant of Section 5.1 under the controller.
 
-The outer loop runs at T (0.1 s), sampling the NAV200 reading and holding its command; the
-PLC's inner loop and the plant run at 100 Hz. `ScenarioResult.to_json` gives the keys other
-tools rely on: `final_pose` (the TRUE pose [x, y, theta] at the end), `reached`,
-`time_to_goal` (s or null), `path_length` (m) and `direction_switches` (how often the truck's
-travel direction, the sign of v cos(delta), flipped). The command line is
-`forklift_nav.tools.scenario_cli`.
+The outer loop runs at T (`period`, 0.125 s), sampling the NAV200 reading and holding its
+command; the PLC's inner loop and the plant run at 100 Hz. `ScenarioResult.to_json` gives the
+keys other tools rely on: `final_pose` (the TRUE pose [x, y, theta] at the end), `reached`
+(the controller says so at the end), the two times to the goal below, `path_length` (m),
+`direction_switches` (how often the truck's travel direction, the sign of v cos(delta),
+flipped) and `mode_times` (s spent in each controller mode, by the modes' status names).
+
+Two times to the goal, named alike in `sim.montecarlo` and docs/results.md:
+- `time_to_reached`: the first sample at which the controller reports `reached` (s or null);
+- `time_to_within_tolerance`: from when the TRUE pose stays within the controller's
+  `xy_tolerance` and `yaw_tolerance` to the end (its last entry), sampled at T after each
+  period; null if it ends outside. Laws without a reached state (the paper's laws alone) have
+  only this one.
+The command line is `forklift_nav.tools.scenario_cli`.
 """
 from __future__ import annotations
 
@@ -23,6 +31,16 @@ from forklift_nav.sim.plant import PlantParams, Truck
 
 LAWS = ('robust', 'nominal', *BASELINE_LAWS)
 SWITCH_DEADBAND = 0.01  # [m/s] of v cos(delta): slower motion is no direction
+
+# Controller overrides for the paper's simulated truck, which has no speed or acceleration
+# limit. Our controller still plans the steering at 8 rad/s, a ramp that the PLC's PD of
+# Section 5.1 follows within milliseconds.
+UNLIMITED_TRUCK = {'limits.v_max': 10.0, 'limits.a_max': 1000.0, 'limits.delta_rate_max': 8.0}
+# The laws alone: no final approach, no progress watchdog, alpha' as printed.
+LAWS_ALONE = {'final_radius': 0.0, 'progress_timeout': 1e9, 'phi_max': 1e9}
+# The paper's simulation of Section 5.1: the laws alone on the unlimited truck.
+PAPERS_LAWS = {**UNLIMITED_TRUCK, 'limits.delta_rate_max': 1000.0,
+               'limits.steering_error_max': 0.5 * math.pi - 1e-6, **LAWS_ALONE}
 
 
 @dataclass
@@ -49,11 +67,13 @@ class ScenarioResult:
     law: str
     final_pose: tuple[float, float, float]
     reached: bool
-    time_to_goal: float | None
+    time_to_reached: float | None
+    time_to_within_tolerance: float | None
     path_length: float
     direction_switches: int
     final_xy_error: float
     final_yaw_error: float
+    mode_times: dict[str, float] = field(default_factory=dict)
     trace: Trace | None = None
 
     def to_json(self) -> dict[str, Any]:
@@ -83,29 +103,35 @@ def make_controller(law: str, params_file: Path | str | None = None,
 
 
 def run_scenario(start: Sequence[float], goal: Sequence[float], *, duration: float = 60.0,
-                 law: str = 'robust', noise: bool = True, slip: bool = True, seed: int = 0,
-                 record: bool = False, params_file: Path | str | None = None,
-                 plant: PlantParams | None = None, **overrides: Any) -> ScenarioResult:
+                 law: str = 'robust', noise: bool = True, noise_model: str = 'per-sample',
+                 slip: bool = True, seed: int = 0, record: bool = False,
+                 params_file: Path | str | None = None, plant: PlantParams | None = None,
+                 **overrides: Any) -> ScenarioResult:
     """Simulate the closed loop from `start` to `goal` (x, y, theta) for `duration` seconds.
 
-    `overrides` are controller parameters (k_v1, xy_tolerance, ...) replacing the file's.
+    `noise_model` is one of `sim.plant.NOISE_MODELS`, drawn from `seed`. `overrides` are
+    controller parameters (k_v1, xy_tolerance, ...) replacing the file's.
     """
     plant = plant or PlantParams.from_config(params_file)
     controller = make_controller(law, params_file, **overrides)
-    period = controller.config.gains.period
+    cfg = controller.config
+    period = cfg.gains.period
     inner = round(period * plant.inner_rate)
-    truck = Truck(plant, tuple(float(a) for a in start), slip=slip, noise=noise, seed=seed)
+    truck = Truck(plant, tuple(float(a) for a in start), slip=slip, noise=noise,
+                  noise_model=noise_model, seed=seed)
     goal_pose = Pose2D(*(float(a) for a in goal))
     controller.set_goal(goal_pose)
     trace = Trace() if record else None
-    time_to_goal = None
+    time_to_reached = time_to_within = None
+    mode_steps: dict[str, int] = {}
     path_length = 0.0
     switches, last_sign = 0, 0
     for k in range(round(duration / period)):
         measured = Pose2D(*truck.measure())
         status = controller.step(measured)
-        if status.mode is Mode.REACHED and time_to_goal is None:
-            time_to_goal = k * period
+        if status.mode is Mode.REACHED and time_to_reached is None:
+            time_to_reached = round(k * period, 9)
+        mode_steps[status.mode.value] = mode_steps.get(status.mode.value, 0) + 1
         v_d, delta_d = status.command
         forward = v_d * math.cos(delta_d)
         sign = 0 if abs(forward) < SWITCH_DEADBAND else (1 if forward > 0 else -1)
@@ -126,35 +152,39 @@ def run_scenario(start: Sequence[float], goal: Sequence[float], *, duration: flo
             x0, y0 = truck.body.x, truck.body.y
             truck.step(v_d, delta_d)
             path_length += math.hypot(truck.body.x - x0, truck.body.y - y0)
+        x, y, theta = truck.pose
+        inside = (math.hypot(x - goal_pose.x, y - goal_pose.y) <= cfg.xy_tolerance
+                  and abs(wrap_angle(goal_pose.theta - theta)) <= cfg.yaw_tolerance)
+        if not inside:
+            time_to_within = None
+        elif time_to_within is None:
+            time_to_within = round((k + 1) * period, 9)
     x, y, theta = truck.pose
     final = (x, y, wrap_angle(theta))
     return ScenarioResult(
         start=tuple(float(a) for a in start), goal=tuple(goal_pose), law=law,
         final_pose=final, reached=controller.mode is Mode.REACHED,
-        time_to_goal=time_to_goal, path_length=path_length, direction_switches=switches,
+        time_to_reached=time_to_reached, time_to_within_tolerance=time_to_within,
+        path_length=path_length, direction_switches=switches,
         final_xy_error=math.hypot(x - goal_pose.x, y - goal_pose.y),
-        final_yaw_error=abs(wrap_angle(goal_pose.theta - theta)), trace=trace)
+        final_yaw_error=abs(wrap_angle(goal_pose.theta - theta)),
+        mode_times={mode: round(steps * period, 9) for mode, steps in mode_steps.items()},
+        trace=trace)
 
 
 def summary(result: ScenarioResult) -> str:
     """A few readable lines about a run."""
     x, y, theta = result.final_pose
-    reached = (f'reached after {result.time_to_goal:.1f} s' if result.reached
+    reached = (f'reached after {result.time_to_reached:.1f} s' if result.reached
                else 'NOT reached')
+    within = ('ends outside the tolerance' if result.time_to_within_tolerance is None
+              else f'within the tolerance from {result.time_to_within_tolerance:.1f} s on')
+    modes = ', '.join(f'{mode} {t:.1f} s' for mode, t in result.mode_times.items())
     return '\n'.join([
         f'{result.law} law: start {result.start} -> goal {result.goal}: {reached}',
         f'  final true pose   x={x:.4f} m  y={y:.4f} m  theta={theta:.4f} rad',
-        f'  final error       {result.final_xy_error:.4f} m, {result.final_yaw_error:.4f} rad',
+        f'  final error       {result.final_xy_error:.4f} m, {result.final_yaw_error:.4f} rad; '
+        f'{within}',
         f'  path length       {result.path_length:.2f} m, '
-        f'{result.direction_switches} direction switches'])
-
-
-
-
-
-
-
-
-
-
-
+        f'{result.direction_switches} direction switches',
+        f'  modes             {modes}'])

@@ -114,6 +114,23 @@ def test_backward_nominal_law_is_54_with_the_sign_of_55_corrected():
         assert delta == pytest.approx(-delta55_printed)
 
 
+def test_83_adds_v1_prime_in_real_coordinates_where_the_proof_subtracts_it():
+    """Backward, the robust v'_1 enters as -v'_1 in real coordinates; (83)'s +v'_1 raises V."""
+    raised = 0
+    for rho, alpha, phi in random_states(2000, BACKWARD, phi_bound=0.9):
+        a, p = virtual_angles(alpha, phi, BACKWARD)
+        v1_p, _ = robust_terms(rho, a, p, math.sin(a) - p, GAINS.k_v3, GAINS.epsilon)
+        ours = configuration_law(rho, alpha, phi, BACKWARD, GAINS, L, robust=True)
+        assert ours.v * math.cos(ours.delta) == pytest.approx(
+            GAINS.k_v1 * rho * math.cos(alpha) - v1_p, abs=1e-12)
+        printed = from_virtual_inputs(GAINS.k_v1 * rho * math.cos(alpha) + v1_p,   # (83)
+                                      ours.v * math.sin(ours.delta), BACKWARD)
+        nominal = configuration_law(rho, alpha, phi, BACKWARD, GAINS, L, robust=False)
+        raised += (v_dot(rho, alpha, phi, BACKWARD, printed)
+                   > v_dot(rho, alpha, phi, BACKWARD, nominal) + 1e-9)
+    assert raised > 0
+
+
 # --- Lyapunov: V of (49) along sampled noise-free trajectories --------------------------------
 
 @pytest.mark.parametrize('direction', [FORWARD, BACKWARD])

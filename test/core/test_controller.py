@@ -22,7 +22,7 @@ def controller(**overrides) -> ConfigurationController:
 
 def test_the_shipped_parameters_build_a_controller():
     config = ControllerConfig.from_params(PARAMS)
-    assert config.robust and config.gains.k_v1 == 0.5 and config.gains.period == 0.1
+    assert config.robust and config.gains.k_v1 == 0.5 and config.gains.period == 0.125
 
 
 @pytest.mark.parametrize('bad, words', [({'law': 'fuzzy'}, 'law must be'),
@@ -87,9 +87,9 @@ def test_remark_2_escape_from_the_alpha_pi_over_2_equilibrium():
 
 def test_a_reached_goal_holds_still_with_a_zero_command():
     result = run_scenario((3.0, 3.0, 0.0), (0.0, 0.0, 0.0), duration=60.0, record=True)
-    assert result.reached and result.time_to_goal < 30.0
+    assert result.reached and result.time_to_reached < 30.0
     trace = result.trace
-    after = [k for k, t in enumerate(trace.t) if t >= result.time_to_goal]
+    after = [k for k, t in enumerate(trace.t) if t >= result.time_to_reached]
     assert all(trace.v_d[k] == 0.0 for k in after)
     settled = np.array([trace.true_pose[k] for k in after])
     assert np.ptp(settled, axis=0).max() < 1e-3               # no wander at the goal

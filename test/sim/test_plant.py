@@ -6,7 +6,14 @@ import math
 import numpy as np
 import pytest
 
-from forklift_nav.sim.plant import Actuators, Body, PlantParams, stribeck_friction, Truck
+from forklift_nav.sim.plant import (
+    Actuators,
+    Body,
+    PlantParams,
+    PoseNoise,
+    stribeck_friction,
+    Truck,
+)
 
 P = PlantParams.from_config()
 
@@ -71,6 +78,23 @@ def test_stribeck_friction_is_odd_and_dips_between_static_and_coulomb():
     assert stribeck_friction(0.5, 1.2, 1.0, 0.1, 0.0) == pytest.approx(0.2 + math.exp(-5))
 
 
+def test_the_viscous_term_of_92_93_opposes_the_motion_only_as_corrected():
+    """(92) prints (... + f^c v/r_r) sgn(v): its viscous part is even in v, not odd."""
+    def viscous_as_printed(v: float) -> float:      # the Stribeck term already even
+        bracket = 1.2 - 1.0 * (1.0 - math.exp(-abs(v) / 0.1)) + 0.5 * v / 0.15
+        return bracket * math.copysign(1.0, v)
+    # m1 dv/dt = ... - r_r f_v: reversing (v < 0) needs f_v < 0. As printed, f_v > 0 there,
+    # and the faster the truck reverses the harder it is pushed on.
+    assert viscous_as_printed(-1.0) > 0.0
+    assert viscous_as_printed(-2.0) > viscous_as_printed(-1.0)
+    for v in (0.05, 0.5, 2.0):
+        f = stribeck_friction(v, 1.2, 1.0, 0.1, 0.5 / 0.15)
+        assert f > 0.0 and stribeck_friction(-v, 1.2, 1.0, 0.1, 0.5 / 0.15) == -f
+        # Above the Stribeck speed: Coulomb plus the viscous 0.5 N s per rad/s of the wheel.
+        if v >= 0.5:
+            assert f == pytest.approx(0.2 + 1.0 * math.exp(-v / 0.1) + 0.5 * v / 0.15)
+
+
 def test_kinematics_16_18_drive_an_arc_of_radius_l_over_tan_delta():
     body = Body(P, 0.0, 0.0, 0.0, slip=False)
     delta = -0.4                        # rear wheel to the right turns the truck left
@@ -100,6 +124,33 @@ def test_measurement_noise_is_bounded_uniform_and_seeded():
     assert np.abs(err[:, 0]).max() > 0.95 * P.noise_xy
     again = Truck(P, (1.0, 2.0, 0.5), seed=3)
     assert np.allclose([again.measure() for _ in range(5000)], readings)
+
+
+def test_bias_noise_is_one_offset_per_run_within_the_bounds_from_the_seed():
+    truck = Truck(P, (1.0, 2.0, 0.5), noise_model='bias', seed=3)
+    readings = np.array([truck.measure() for _ in range(50)])
+    offset = readings[0] - (1.0, 2.0, 0.5)
+    assert np.all(readings == readings[0])                      # constant over the run
+    assert np.all(np.abs(offset) <= (P.noise_xy, P.noise_xy, P.noise_theta))
+    assert np.allclose(offset, PoseNoise(P, 'bias', seed=3).bias, atol=1e-15)
+    offsets = np.array([PoseNoise(P, 'bias', seed=s).bias for s in range(400)])
+    assert np.all(np.abs(offsets) <= (P.noise_xy, P.noise_xy, P.noise_theta))
+    assert np.all(offsets.max(axis=0) > 0.95 * np.array([P.noise_xy, P.noise_xy, P.noise_theta]))
+    assert len({tuple(o) for o in offsets}) == 400              # a new offset for every seed
+
+
+def test_a_batch_draws_its_own_bias_for_every_truck():
+    n = 50
+    batch = Truck(P, (np.zeros(n), np.zeros(n), np.zeros(n)), noise_model='bias', seed=1)
+    first, again = np.array(batch.measure()), np.array(batch.measure())
+    assert np.array_equal(first, again) and len(set(first[0])) == n
+    per_sample = Truck(P, (np.zeros(n), np.zeros(n), np.zeros(n)), seed=1)
+    assert not np.array_equal(per_sample.measure(), per_sample.measure())
+
+
+def test_an_unknown_noise_model_is_refused_with_the_choices():
+    with pytest.raises(ValueError, match=r"one of per-sample, bias, not 'white'"):
+        Truck(P, (0.0, 0.0, 0.0), noise_model='white')
 
 
 def test_a_batch_steps_exactly_like_single_trucks():
