@@ -7,7 +7,9 @@
 from __future__ import annotations
 
 from forklift_nav.core.health import ERROR, HealthReport, OK, WARN
-from forklift_nav.nav200.session import DriverConfig, Nav200Session, SessionSnapshot
+from forklift_nav.nav200.driver_config import DriverConfig
+from forklift_nav.nav200.session import Nav200Session
+from forklift_nav.nav200.session_snapshot import SessionSnapshot
 
 # The link status turns from WARN to ERROR after this many failed requests in a row.
 FAILURES_FOR_ERROR = 3
@@ -23,7 +25,7 @@ def health_reports(snapshot: SessionSnapshot, config: DriverConfig, *, port: str
                    baudrate: int, parity: str) -> list[HealthReport]:
     """The driver's statuses; `port` is also their `hardware_id`."""
     reports = [_link_report(snapshot, port, baudrate, parity),
-               _rate_report(snapshot, config.rate, port),
+               _rate_report(snapshot, snapshot.expected_rate, config.rate, port),
                _quality_report(snapshot, config.min_quality, port)]
     if config.use_speed_input:
         reports.append(_speed_report(snapshot, config, port))
@@ -48,12 +50,20 @@ def _link_report(s: SessionSnapshot, port: str, baudrate: int, parity: str) -> H
         'last_device_error': s.last_device_error, 'unexpected_replies': s.unexpected_replies,
         'discarded_bytes': s.discarded_bytes, 'port_errors': s.port_errors,
         'reconnects': max(0, s.opens - 1), 'consecutive_failures': s.consecutive_failures,
+        'retries': s.retries, 'reinits': s.reinits, 'parity_check': s.parity_check,
+        'line_errors': s.line_errors, 'parity_errors': s.parity_errors,
         'last_error': s.last_error})
 
 
-def _rate_report(s: SessionSnapshot, target: float, port: str) -> HealthReport:
-    """'pose rate' of the published fixes, worded as diagnostic_updater's FrequencyStatus."""
-    low, high = (1.0 - RATE_TOLERANCE) * target, (1.0 + RATE_TOLERANCE) * target
+def _rate_report(s: SessionSnapshot, target: float, polls: float, port: str) -> HealthReport:
+    """'pose rate' of the published fixes, worded as diagnostic_updater's FrequencyStatus.
+
+    `target` is what the device can give (`SessionSnapshot.expected_rate`): polling at 10 Hz
+    a scan head that gives one fix per 125 ms revolution yields 8 new fixes a second. Too high
+    is more than one fix per request (`polls` a second): a device that measures faster than
+    its nominal scan rate is no fault.
+    """
+    low, high = (1.0 - RATE_TOLERANCE) * target, (1.0 + RATE_TOLERANCE) * polls
     if s.rate_events == 0 or s.rate == 0.0:
         level, message = ERROR, 'No events recorded.'
     elif s.rate < low:
@@ -83,7 +93,8 @@ def _quality_report(s: SessionSnapshot, min_quality: int, port: str) -> HealthRe
         'last_quality': last.quality if last else '',
         'last_reflectors': last.reflectors if last else '', 'min_quality': min_quality,
         'fixes_published': s.fixes, 'invalid_fixes': s.invalid_fixes,
-        'low_quality_fixes': s.low_quality_fixes,
+        'low_quality_fixes': s.low_quality_fixes, 'repeated_fixes': s.repeated_fixes,
+        'implausible_fixes': s.implausible_fixes,
         'last_fix_age_s': NO_AGE if s.last_fix_age is None else s.last_fix_age})
 
 

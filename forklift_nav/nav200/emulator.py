@@ -11,22 +11,20 @@ slow replies, error telegrams, a bad quality byte, and the port vanishing and co
         emu.inject('bad_bcc', count=2)
         ...
 
-Command line, for manual bring-up with a real driver::
+Command line, for manual bring-up with a real driver (`forklift_nav.nav200_emulator`)::
 
-    python -m forklift_nav.nav200.emulator --link /tmp/nav200 --pose 1.0 2.0 0.5
+    python -m forklift_nav.nav200_emulator --link /tmp/nav200 --pose 1.0 2.0 0.5
 
 Choices where the device's behaviour is not documented (see the protocol note) are marked
 *invented*: they are plausible, and a driver must cope with them, but they are not facts.
 """
 from __future__ import annotations
 
-import argparse
 from collections import Counter, deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 import math
 import random
-import signal
 import threading
 import time
 from typing import Self
@@ -39,6 +37,12 @@ from forklift_nav.ports.pty_device import PtyDevice
 PoseSource = Callable[[], Sequence[float]]
 
 FAULTS = ('garbage', 'split', 'bad_bcc', 'drop', 'slow', 'error', 'quality')
+# How a position request is answered with `scan_period` > 0: at the next scan boundary with a
+# fix measured then, or at once with the fix of the last completed revolution (a repeat when
+# polled twice within one revolution). Which one the real device does is not documented.
+SCAN_ANSWERS = ('boundary', 'latest')
+# The setup requests whose answer `setup_delay` holds back (mode changes and the layer).
+_SETUP_REQUESTS = frozenset({'SA', 'PA', 'PN', 'PL', 'MA', 'UA', 'DA', 'TA'})
 
 # Error group (F2) of each MODE letter; 'R' (reflector radius) is a command group, not a mode.
 _GROUPS = {'S': 2, 'R': 3, 'D': 4, 'U': 5, 'M': 6, 'P': 7, 'T': 8}
@@ -89,28 +93,37 @@ class Nav200Emulator:
     answers with the last fix bit for bit, `offset` (dx, dy, dtheta) is added to the head's pose
     in the layer frame (fault drills); all can be changed at any time. `strict` refuses to
     switch between two non-standby modes (the real device may or may not: *uncertain*).
-    `scan_period` > 0 answers position requests at the next scan boundary (e.g. 0.125 s)
-    instead of at once. `log` gets a line per telegram.
+    `scan_period` > 0 gives one fix per scan-head revolution (e.g. 0.125 s), answered as
+    `scan_answer` says (`SCAN_ANSWERS`); 0 measures and answers at once. `setup_delay` holds
+    back the answer to a mode change (`xA`, `PN`) or a layer (`PL`) that long, as the real
+    device is slow there (the public drivers wait 5-10 s for them). `log` gets a line per
+    telegram.
     """
 
     def __init__(self, pose_source: PoseSource, link_path: str | None = None,
                  mount: Sequence[float] = (0.0, 0.0, 0.0), quality: int = 95,
                  reflectors: int = 6, *, strict: bool = False, scan_period: float = 0.0,
+                 scan_answer: str = 'boundary', setup_delay: float = 0.0,
                  layers: Sequence[int] = (0,), version: tuple[int, int, int] = (1, 3, 2),
                  version_text: str = 'NAV200 emulator', serial_number: int = 4711,
                  seed: int = 0, log: Callable[[str], None] | None = None) -> None:
         if len(mount) != 3 or not all(math.isfinite(v) for v in mount):
             raise ValueError(f'mount must be three finite numbers (x, y, yaw), not {mount!r}')
-        if scan_period < 0.0:
-            raise ValueError('scan_period must be >= 0')
+        if scan_period < 0.0 or setup_delay < 0.0:
+            raise ValueError('scan_period and setup_delay must be >= 0')
+        if scan_answer not in SCAN_ANSWERS:
+            raise ValueError(f'scan_answer must be one of {SCAN_ANSWERS}, not {scan_answer!r}')
         self.pose_source = pose_source
         self.mount = Pose2D(*(float(v) for v in mount))
         self.quality = quality
         self.reflectors = reflectors
         self.frozen, self.offset = False, Pose2D(0.0, 0.0, 0.0)
         self._last_fix: tuple[Pose2D, Position] | None = None
+        self._scan: tuple[int, float, float, Pose2D, Position] | None = None
         self.strict = strict
         self.scan_period = scan_period
+        self.scan_answer = scan_answer
+        self.setup_delay = setup_delay
         self.layers = frozenset(layers)
         self.version = version
         self.version_text = version_text.encode('ascii', errors='replace')[:nav200.MAX_DATA]
@@ -143,6 +156,11 @@ class Nav200Emulator:
     def path(self) -> str:
         """The port a driver opens (the symlink if one was asked for)."""
         return self._device.path
+
+    @property
+    def pty_name(self) -> str:
+        """The pty's own name (/dev/pts/N), where the symlink points."""
+        return self._device.slave_name
 
     @property
     def is_present(self) -> bool:
@@ -261,7 +279,10 @@ class Nav200Emulator:
         if request.code in nav200.POSITION_REQUESTS and self._check(request) is None:
             self._answer_position(request)
             return
-        self._send(self._answer(request), request)
+        reply = self._answer(request)
+        if self.setup_delay > 0.0 and request.code in _SETUP_REQUESTS:
+            self._stop.wait(self.setup_delay)
+        self._send(reply, request)
 
     def _error(self, request: Telegram, codes: tuple[int, int, int]) -> Telegram:
         return nav200.error_reply(request.mode, request.func, *codes)
@@ -323,16 +344,29 @@ class Nav200Emulator:
         if request.code != 'PP':
             self.last_speed = nav200.decode_speed(request)
         fault = self._take_fault(position=True)
-        if self.scan_period > 0.0:
-            elapsed = time.monotonic() - self._epoch
-            self._stop.wait(self.scan_period - elapsed % self.scan_period)
-        sampled, sampled_wall = time.monotonic(), time.time()
-        truck, position = self._fix(fault.quality if fault and fault.kind == 'quality' else None)
+        quality = fault.quality if fault and fault.kind == 'quality' else None
+        if self.scan_period > 0.0 and self.scan_answer == 'latest':
+            sampled, sampled_wall, truck, position = self._latest_scan(quality)
+        else:
+            if self.scan_period > 0.0:
+                elapsed = time.monotonic() - self._epoch
+                self._stop.wait(self.scan_period - elapsed % self.scan_period)
+            sampled, sampled_wall = time.monotonic(), time.time()
+            truck, position = self._fix(quality)
         reply = nav200.position_reply(position)
         written = self._send(reply, request, fault)
         self.sent_positions.append(SentPosition(
             sampled, sampled_wall, written, request.code, truck, position,
             fault.kind if fault else None))
+
+    def _latest_scan(self, quality: int | None) -> tuple[float, float, Pose2D, Position]:
+        """The fix of the current revolution: measured at its first request, then repeated."""
+        revolution = int((time.monotonic() - self._epoch) // self.scan_period)
+        if self._scan is None or self._scan[0] != revolution or quality is not None:
+            sampled, sampled_wall = time.monotonic(), time.time()
+            truck, position = self._fix(quality)
+            self._scan = revolution, sampled, sampled_wall, truck, position
+        return self._scan[1:]
 
     def _fix(self, quality: int | None) -> tuple[Pose2D, Position]:
         """Read the pose source and build the fix; a failing source gives "no position"."""
@@ -410,41 +444,4 @@ class Nav200Emulator:
     def _note(self, line: str) -> None:
         if self._log is not None:
             self._log(line)
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """Command line: serve a fixed pose until Ctrl-C (or SIGTERM)."""
-    parser = argparse.ArgumentParser(prog='python -m forklift_nav.nav200_emulator',
-                                     description='Emulate a SICK NAV200 on a pseudo-terminal.')
-    parser.add_argument('--link', default='/tmp/nav200',
-                        help='symlink to create for the port (default %(default)s)')
-    parser.add_argument('--pose', nargs=3, type=float, default=(0.0, 0.0, 0.0),
-                        metavar=('X', 'Y', 'THETA'), help="truck O_b pose in m, m, rad")
-    parser.add_argument('--mount', nargs=3, type=float, default=(0.0, 0.0, 0.0),
-                        metavar=('X', 'Y', 'YAW'),
-                        help='scanner mounting offset from O_b in m, m, rad')
-    parser.add_argument('--quality', type=int, default=95, help='quality byte (-2..100)')
-    parser.add_argument('--reflectors', type=int, default=6, help='reflectors per fix')
-    parser.add_argument('--scan-period', type=float, default=0.0,
-                        help='answer at the next scan boundary (s); 0 answers at once')
-    parser.add_argument('--strict', action='store_true',
-                        help='refuse mode changes that skip standby')
-    parser.add_argument('-v', '--verbose', action='store_true', help='print every telegram')
-    args = parser.parse_args(argv)
-    pose = tuple(args.pose)
-    done = threading.Event()
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, lambda *_: done.set())
-    try:
-        emulator = Nav200Emulator(lambda: pose, args.link, tuple(args.mount), args.quality,
-                                  args.reflectors, strict=args.strict,
-                                  scan_period=args.scan_period,
-                                  log=print if args.verbose else None)
-    except (OSError, ValueError) as exc:
-        parser.error(str(exc))
-    with emulator:
-        print(f'NAV200 emulator on {emulator.path} (pty {emulator._device.slave_name}); '
-              'Ctrl-C to stop', flush=True)
-        done.wait()
-    return 0
 

@@ -1,65 +1,37 @@
 """`Nav200Session`: the NAV200 polling loop, no ROS.
 
 A `Worker` thread (`forklift_nav.ports.worker`) owns the serial link, brings the device into
-positioning mode (again after any failure), polls one request at a time at `rate`, checks every
-reply and turns a good fix into the truck's O_b pose. Faults are counted in a `FaultLog` and
-announced once per episode. All its timing reads its injected `clock`, so a test can move
-time; `snapshot()` gives `forklift_nav.nav200.diagnostics` what it reports. The node
+positioning mode, polls one request at a time at `rate`, checks every reply and turns a good
+fix into the truck's O_b pose (`nav200.fix_checks` refuses repeats and impossible fixes). A
+failed position request is retried; only `failures_before_reinit` failures in a row run the
+positioning setup again (Player's sicknav200.cc re-initialises after every failure, which a
+single corrupted reply should not cost). Setup replies get `setup_timeout` (the device is slow
+to change mode: Player waits 5 s for every reply, nav200.h `ReadFromNav200(timeout_usec =
+5000000)`; the Java driver 10 s). Faults are counted in a `FaultLog` and announced once per
+episode. All its timing reads its injected `clock`, so a test can move time; `snapshot()`
+gives `forklift_nav.nav200.diagnostics` what it reports. The node
 `forklift_nav.nodes.nav200_driver` wires it to ROS; docs/nav200_driver.md has the rules.
 """
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass
 import math
 import time
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 from forklift_nav import nav200
 from forklift_nav.core.geometry import Pose2D
 from forklift_nav.core.health import LogLine, RateMeter
 from forklift_nav.nav200 import CorruptFrame, Position, Telegram
+from forklift_nav.nav200.driver_config import DriverConfig
+from forklift_nav.nav200.fix_checks import fix_variances, FixChecks, REPEAT
+from forklift_nav.nav200.session_snapshot import SessionSnapshot
 from forklift_nav.ports.serial_link import SerialLink
 from forklift_nav.ports.worker import Worker
 
-SPEED_TELEGRAMS = ('Pv', 'Pw', 'PV')
-
-
-NO_MOUNT = Pose2D(0.0, 0.0, 0.0)
-
-
 # A fault kind is announced at most this often, so a flapping link cannot flood the log.
 LOG_INTERVAL = 10.0
-
-
-@dataclass(frozen=True)
-class DriverConfig:
-    """What the session needs from the parameters; replaced as a whole when one changes."""
-
-    rate: float = 10.0
-    timeout: float = 0.5
-    min_quality: int = 50
-    layer: int = 0
-    sliding_mean: int = 0
-    mount: Pose2D = NO_MOUNT
-    use_speed_input: bool = False
-    speed_telegram: str = 'Pw'
-    omega_scale: float = nav200.OMEGA_COUNTS_PER_RAD_S
-    feedback_timeout: float = 0.5
-
-    @classmethod
-    def from_params(cls, p: Mapping[str, Any]) -> DriverConfig:
-        """From the `nav200_driver`'s parameter values (`nav200.parameters`)."""
-        return cls(rate=p['rate'], timeout=p['timeout'], min_quality=p['min_quality'],
-                   layer=p['layer'], sliding_mean=p['sliding_mean'],
-                   mount=Pose2D(p['mount_x'], p['mount_y'], p['mount_yaw']),
-                   use_speed_input=p['use_speed_input'], speed_telegram=p['speed_telegram'],
-                   omega_scale=p['omega_scale'], feedback_timeout=p['feedback_timeout'])
-
-    @property
-    def setup(self) -> tuple[int, int]:
-        """What the positioning setup gives the device: (layer, sliding_mean)."""
-        return self.layer, self.sliding_mean
 
 
 class BodyVelocity(NamedTuple):
@@ -78,48 +50,11 @@ class Fix:
     pose: Pose2D
     position: Position
     stamp: object  # whatever the session's stamp clock returns (an rclpy Time in the node)
-
-
-@dataclass(frozen=True)
-class SessionSnapshot:
-    """What `/diagnostics` needs, read at one moment; ages in s on the session's clock."""
-
-    state: str  # Nav200Session.DISCONNECTED, INITIALISING or POSITIONING
-    version: str  # 'a.b.c text' from SV/ST, '' until queried on this port opening
-    polls: int  # position requests sent
-    frames_ok: int  # frames with a good BCC
-    timeouts: int
-    bcc_errors: int
-    device_errors: int  # error telegrams
-    last_device_error: str
-    unexpected_replies: int
-    discarded_bytes: int  # not part of a good frame, or stale before a request
-    consecutive_failures: int
-    fixes: int  # published
-    invalid_fixes: int
-    low_quality_fixes: int
-    last_position: Position | None  # the last position reply, valid or not
-    last_fix_age: float | None  # since the last published fix; None before the first
-    rate: float  # published fixes per second over `rate_window`
-    rate_window: float
-    rate_events: int
-    # the serial link
-    connected: bool
-    bytes_rx: int
-    bytes_tx: int
-    opens: int
-    last_error: str
-    port_errors: int
-    # the speed input
-    feedback_messages: int
-    feedback_age: float | None  # None before the first feedback
-    feedback_errors: int  # feedback refused, or a speed that could not be sent
-    speed_requests: int
-    last_speed_sent: tuple[float, float, float | None] | None  # (vx, vy, omega) as sent
+    variances: tuple[float, float]  # of x and y [m^2] and of yaw [rad^2] (`fix_variances`)
 
 
 class _Reply(NamedTuple):
-    kind: str  # 'ok', 'error', 'timeout', 'bcc', 'port', 'stopped'
+    kind: str  # 'ok', 'error', 'timeout', 'bcc', 'parity', 'port', 'stopped'
     telegram: Telegram | None = None
     stamp: object = None
 
@@ -165,6 +100,8 @@ class Nav200Session:
         self._last_warned: dict[str, float] = {}
         self._next_tick = 0.0
         self._setup: tuple[int, int] | None = None  # the device's setup; None: set it up
+        self._reinit_pending = False  # the next setup is a re-initialisation after failures
+        self._checks = FixChecks()
         self._state = self.DISCONNECTED
         self._version = ''
         self._rate = RateMeter(window=2.0, clock=clock)
@@ -176,6 +113,12 @@ class Nav200Session:
         self._flushed_bytes = 0
         self._speed_requests = 0
         self._consecutive_failures = 0
+        self._poll_failures = 0  # failed position requests since the last good one or setup
+        self._retries = 0
+        self._reinits = 0
+        self._parity_errors = 0
+        self._repeated_fixes = 0
+        self._implausible_fixes = 0
         self._last_position: Position | None = None
         self._last_fix: Position | None = None
         self._last_fix_time: float | None = None
@@ -228,8 +171,13 @@ class Nav200Session:
             last_device_error=self._last_device_error,
             unexpected_replies=self._unexpected_replies,
             discarded_bytes=self._parser.discarded + self._flushed_bytes,
-            consecutive_failures=self._consecutive_failures, fixes=self._fixes,
-            invalid_fixes=self._invalid_fixes, low_quality_fixes=self._low_quality_fixes,
+            consecutive_failures=self._consecutive_failures, retries=self._retries,
+            reinits=self._reinits, parity_check=link.parity_check,
+            line_errors=link.line_errors, parity_errors=self._parity_errors,
+            fixes=self._fixes, invalid_fixes=self._invalid_fixes,
+            low_quality_fixes=self._low_quality_fixes, repeated_fixes=self._repeated_fixes,
+            implausible_fixes=self._implausible_fixes,
+            expected_rate=self._config.expected_rate,
             last_position=self._last_position,
             last_fix_age=None if self._last_fix_time is None else now - self._last_fix_time,
             rate=self._rate.rate(), rate_window=self._rate.window,
@@ -254,7 +202,7 @@ class Nav200Session:
     def _cycle(self) -> None:
         """One poll slot: (re-)open, (re-)initialise if needed, then one position request."""
         if not self._link.is_open:
-            self._state, self._setup = self.DISCONNECTED, None
+            self._state, self._setup, self._reinit_pending = self.DISCONNECTED, None, False
             if not self._link.ensure_open():
                 self._announce()
                 self._worker.wait(0.05)
@@ -265,7 +213,10 @@ class Nav200Session:
         # Read after the wait, so that a config set meanwhile is the one set up and polled.
         config = self._config
         if self._setup != config.setup:
-            self._state = self.INITIALISING
+            self._state, self._poll_failures = self.INITIALISING, 0
+            if self._reinit_pending:
+                self._reinits += 1
+                self._reinit_pending = False
             self._setup = config.setup if self._initialise(config) else None
         if self._setup is not None:
             self._state = self.POSITIONING
@@ -294,30 +245,41 @@ class Nav200Session:
     def _query_version(self, config: DriverConfig) -> str:
         """'a.b.c text' from SV and ST; informational, so a failure here is not fatal."""
         parts = []
-        reply = self._transact(nav200.version_number(), config.timeout)
+        reply = self._transact(nav200.version_number(), config.setup_timeout)
         if reply.kind == 'ok':
             parts.append('.'.join(map(str, nav200.decode_version_number(reply.telegram))))
-        reply = self._transact(nav200.version_string(), config.timeout)
+        reply = self._transact(nav200.version_string(), config.setup_timeout)
         if reply.kind == 'ok':
             parts.append(nav200.decode_version_string(reply.telegram).strip())
         return ' '.join(parts) or 'unknown'
 
     def _expect(self, request: Telegram, config: DriverConfig) -> bool:
-        reply = self._transact(request, config.timeout)
+        reply = self._transact(request, config.setup_timeout)
         if reply.kind != 'ok':
-            self._failed(request, reply, config)
+            self._failed(request, reply, config.setup_timeout)
+            if reply.kind != 'stopped':
+                self._reinit_pending = True
             return False
         return True
 
     def _poll(self, config: DriverConfig) -> None:
         request = self._position_request(config)
         reply = self._transact(request, config.timeout)
+        if reply.kind == 'stopped':
+            return
+        if self._poll_failures:
+            self._retries += 1
         self._polls += 1
         if reply.kind != 'ok':
-            self._failed(request, reply, config)
+            self._failed(request, reply, config.timeout)
+            self._poll_failures += 1
+            if self._poll_failures >= config.failures_before_reinit:
+                self._setup, self._reinit_pending = None, True
+            elif reply.kind == 'timeout':
+                self._resynchronise(config)
             return
-        self._consecutive_failures = 0
-        for kind in ('timeout', 'bcc', 'device_error', 'internal'):
+        self._consecutive_failures = self._poll_failures = 0
+        for kind in ('timeout', 'bcc', 'parity', 'device_error', 'internal'):
             self._faults.clear(kind)
         position = nav200.decode_position(reply.telegram)
         self._last_position = position
@@ -332,10 +294,35 @@ class Nav200Session:
             return
         self._faults.clear('no_fix')
         self._faults.clear('low_quality')
+        pose, now = nav200.truck_pose(position.pose, config.mount), self._clock()
+        problem = self._checks.problem(position, pose, now, config.limits)
+        if problem == REPEAT:
+            self._repeated_fixes += 1
+            return
+        if problem is not None:
+            self._implausible_fixes += 1
+            self._faults.record('implausible', f'fix refused ({problem}): O_b at '
+                                f'({pose.x:.3f}, {pose.y:.3f}, {pose.theta:.3f})')
+            return
+        self._faults.clear('implausible')
+        self._checks.accept(position, pose, now)
         self._fixes += 1
         self._rate.tick()
-        self._last_fix, self._last_fix_time = position, self._clock()
-        self._on_fix(Fix(nav200.truck_pose(position.pose, config.mount), position, reply.stamp))
+        self._last_fix, self._last_fix_time = position, now
+        variances = fix_variances(position.quality, config.stddev_xy, config.stddev_yaw,
+                                  config.mount)
+        self._on_fix(Fix(pose, position, reply.stamp, variances))
+
+    def _resynchronise(self, config: DriverConfig) -> None:
+        """After a timeout, make sure no late position reply is still on its way.
+
+        The retry asks the same as the request that timed out, so that request's late answer
+        would pass for the retry's (the flush before each request cannot drop what is yet to
+        come). The device answers in order, so once the echo of a `PL` (the layer already
+        selected: harmless in positioning mode) is in, any late reply came before it and was
+        dropped as unexpected. If even that fails, the setup is run again.
+        """
+        self._expect(nav200.select_layer(config.layer), config)
 
     def _position_request(self, config: DriverConfig) -> Telegram:
         """PP, or the configured speed telegram while fresh feedback is there."""
@@ -378,6 +365,7 @@ class Nav200Session:
             return _Reply('port')
         expected = nav200.reply_code(request.code)
         expected_length = nav200.REPLY_LENGTHS.get(expected)
+        line_errors = self._link.line_errors
         deadline = self._clock() + timeout
         while not self._worker.stopping:
             remaining = deadline - self._clock()
@@ -388,6 +376,14 @@ class Nav200Session:
             data = self._link.read_available() if readable else b''
             if not self._link.is_open:
                 return _Reply('port')
+            if self._link.line_errors != line_errors:
+                # A byte came with a parity error: it is dropped, and nothing framed from
+                # this reply can be trusted (two flipped bits can pass the XOR BCC).
+                self._parity_errors += 1
+                self._faults.record('parity', f'{self._link.line_errors - line_errors} '
+                                    f'byte(s) with a parity error in the reply to '
+                                    f'{request.code}')
+                return _Reply('parity')
             if not data:
                 continue
             stamp = self._stamp_clock()
@@ -407,20 +403,21 @@ class Nav200Session:
                     self._unexpected_replies += 1
         return _Reply('stopped')
 
-    def _failed(self, request: Telegram, reply: _Reply, config: DriverConfig) -> None:
-        """Account for a failed request; the next cycle starts over from standby."""
+    def _failed(self, request: Telegram, reply: _Reply, timeout: float) -> None:
+        """Account for a failed request (the caller decides between retry and a new setup)."""
         if reply.kind == 'stopped':
             return
-        self._setup = None
+        if request.code not in nav200.POSITION_REQUESTS:
+            self._setup = None
         self._consecutive_failures += 1
         if reply.kind == 'timeout':
             self._faults.record('timeout', f'no reply to {request.code} within '
-                                           f'{config.timeout:g} s')
+                                           f'{timeout:g} s')
         elif reply.kind == 'error':
             error = nav200.decode_error(reply.telegram)
             self._last_device_error = error.describe()
             self._faults.record('device_error', self._last_device_error)
-        # 'bcc' was recorded per frame and 'port' by the link.
+        # 'bcc' was recorded per frame, 'parity' in `_transact` and 'port' by the link.
 
     def _announce(self) -> None:
         """Log each fault episode once when it starts and once when it ends."""

@@ -1,7 +1,8 @@
 """ROS 2 driver for the SICK NAV200 reflector positioning sensor: `nav200_driver`.
 
 The rclpy shell around `forklift_nav.nav200.session.Nav200Session`: parameters, the `pose`
-publisher, the optional `drive_feedback` speed input and `/diagnostics` (the statuses of
+and `pose_with_covariance` publishers (the same fix, stamp and frame), the optional
+`drive_feedback` speed input and `/diagnostics` (the statuses of
 `forklift_nav.nav200.diagnostics` from the session's snapshot). Serial I/O never runs on the
 executor: the session's worker publishes each pose itself, right after the reply arrived, and
 the executor only serves parameters, feedback and diagnostics.
@@ -10,7 +11,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from geometry_msgs.msg import PoseStamped
+from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data, qos_profile_system_default
@@ -19,16 +20,16 @@ from sensor_msgs.msg import JointState
 from forklift_nav.core.drive_joints import DriveJoints, JointStateRefused
 from forklift_nav.core.health import HealthReport
 from forklift_nav.nav200.diagnostics import health_reports
+from forklift_nav.nav200.driver_config import DriverConfig
 from forklift_nav.nav200.parameters import NAV200_DRIVER
-from forklift_nav.nav200.session import (
-    drive_to_body_velocity,
-    DriverConfig,
-    Fix,
-    Nav200Session,
-)
+from forklift_nav.nav200.session import drive_to_body_velocity, Fix, Nav200Session
 from forklift_nav.ports.serial_link import SerialLink
 from forklift_nav.ros.diagnostics import DiagnosticsPublisher
-from forklift_nav.ros.messages import pose_message, read_drive_feedback
+from forklift_nav.ros.messages import (
+    pose_message,
+    pose_with_covariance_message,
+    read_drive_feedback,
+)
 from forklift_nav.ros.node_main import run_node
 from forklift_nav.ros.parameters import declare, ParameterGuard
 from forklift_nav.ros.worker_output import session_log, WorkerPublisher
@@ -45,6 +46,10 @@ class Nav200Driver(Node):
         self._guard = ParameterGuard(self, NAV200_DRIVER, p, self._check, self._apply)
         publisher = self.create_publisher(PoseStamped, 'pose', qos_profile_system_default)
         self._pose_pub = WorkerPublisher(self, publisher, 'the pose')
+        self._covariance_pub = WorkerPublisher(
+            self, self.create_publisher(PoseWithCovarianceStamped, 'pose_with_covariance',
+                                        qos_profile_system_default),
+            'the pose with covariance')
         self._session = Nav200Session(
             SerialLink(p['port'], p['baudrate'], p['parity']), DriverConfig.from_params(p),
             self._publish, stamp_clock=self.get_clock().now,
@@ -92,8 +97,10 @@ class Nav200Driver(Node):
 
     def _publish(self, fix: Fix) -> None:
         """Called from the session's worker thread."""
-        self._pose_pub.publish(pose_message(fix.pose, self._params['frame_id'],
-                                            fix.stamp.to_msg()))
+        frame_id, stamp = self._params['frame_id'], fix.stamp.to_msg()
+        self._pose_pub.publish(pose_message(fix.pose, frame_id, stamp))
+        self._covariance_pub.publish(pose_with_covariance_message(fix.pose, frame_id, stamp,
+                                                                  *fix.variances))
 
     def _report(self) -> list[HealthReport]:
         p = self._params

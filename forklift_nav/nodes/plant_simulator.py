@@ -5,7 +5,8 @@ Two modes (parameter `mode`):
   a PLC emulator, so the real `nav200_driver` and `plc_bridge` run against it unchanged. Their
   ports are the stable symlinks `nav200_link` and `plc_link` (announced in the log). The PLC
   emulator runs the 100 Hz inner loop and moves the truck body in lock-step with it; the NAV200
-  emulator reports the body's pose with the bounded uniform noise of Section 5.1. Real time.
+  emulator reports the body's pose with the bounded uniform noise of Section 5.1 (`noise_model`:
+  a fresh draw per reading, or one offset per run from `seed`). Real time.
 - `direct`: no serial links; the simulator itself publishes `pose` (as the driver would) and
   takes `drive_command` (as the bridge would, with its command timeout), publishes
   `drive_feedback`, and publishes `/clock`, `time_scale` times faster than real time, for nodes
@@ -29,7 +30,6 @@ from typing import Any
 
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
-import numpy as np
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_system_default, QoSProfile
@@ -48,7 +48,7 @@ from forklift_nav.ros.messages import drive_feedback_message, pose_message, read
 from forklift_nav.ros.node_main import run_node
 from forklift_nav.ros.parameters import declare, ParameterGuard
 from forklift_nav.sim.parameters import DRILL, PLANT_SIMULATOR
-from forklift_nav.sim.plant import Actuators, Body, PlantParams
+from forklift_nav.sim.plant import Actuators, Body, PlantParams, PoseNoise
 
 
 class PlantSimulator(Node):
@@ -65,7 +65,7 @@ class PlantSimulator(Node):
         self.body = Body(self.plant, float(p['start.x']), float(p['start.y']),
                          float(p['start.theta']), slip=bool(p['slip']))
         self._lock = threading.Lock()
-        self._rng = np.random.default_rng(int(p['seed']))
+        self._noise = PoseNoise(self.plant, p['noise_model'], int(p['seed']))
         # The body's own time and its twist in the body frame over the last step.
         self._body_epoch_ns = 0 if p['mode'] == 'direct' else self.get_clock().now().nanoseconds
         self._body_ns = 0
@@ -100,6 +100,8 @@ class PlantSimulator(Node):
         self.nav200.offset = Pose2D(values['drill.pose_offset_x'],
                                     values['drill.pose_offset_y'],
                                     values['drill.pose_offset_theta'])
+        rate = values['drill.pose_rate']
+        self.nav200.scan_period = 1.0 / rate if rate > 0.0 else values['nav200_scan_period']
         if changes:
             self.get_logger().warning(
                 f'drill: NAV200 {"frozen" if self.nav200.frozen else "live"}, offset '
@@ -116,6 +118,7 @@ class PlantSimulator(Node):
                                on_step=self._advance).start()
         self.nav200 = Nav200Emulator(self.measure, link_path=p['nav200_link'],
                                      mount=(p['mount_x'], p['mount_y'], p['mount_yaw']),
+                                     scan_period=p['nav200_scan_period'],
                                      seed=int(p['seed'])).start()
         self._apply(p)
         self.create_service(SetBool, '~/nav200_connected', self._on_nav200_cable)
@@ -163,11 +166,7 @@ class PlantSimulator(Node):
     def measure(self) -> tuple[float, float, float]:
         """What the NAV200 sees: the true pose with the noise of Section 5.1."""
         x, y, theta = self.true_pose()
-        if not self.p['noise']:
-            return x, y, theta
-        u = self._rng.uniform(-1.0, 1.0, 3)
-        return (x + self.plant.noise_xy * u[0], y + self.plant.noise_xy * u[1],
-                theta + self.plant.noise_theta * u[2])
+        return self._noise.apply(x, y, theta) if self.p['noise'] else (x, y, theta)
 
     # --- direct mode -------------------------------------------------------------------
 

@@ -2,11 +2,21 @@
 
 Used by the NAV200 driver and the PLC bridge. No ROS here: faults are reported through a
 `FaultLog` and the caller decides what to log and publish.
+
+The port is opened exclusively: pyserial's `exclusive=True` (an flock the kernel drops when the
+process dies, so a restarted driver gets the port back) and, on a real serial device, TIOCEXCL
+as well, so that no second program can steal the line. With a parity, received parity is
+checked (pyserial clears INPCK; it is set here, with PARMRK so that errored bytes are marked
+and dropped by `ParityMarkDecoder`). A pseudo-terminal carries no parity bit at all: there the
+port is opened without one and `parity_check` says so.
 """
 from __future__ import annotations
 
 from collections.abc import Callable
 import contextlib
+import errno
+import fcntl
+import os
 import select
 import termios
 import time
@@ -14,10 +24,25 @@ import time
 import serial
 
 from forklift_nav.core.health import FaultLog
+from forklift_nav.ports.parity_marks import ParityMarkDecoder
 
 PARITIES = {'none': serial.PARITY_NONE, 'even': serial.PARITY_EVEN, 'odd': serial.PARITY_ODD}
 # pyserial lets termios.error (tcsetattr on open, tcdrain in flush) through; it is no OSError.
 _IO_ERRORS = (serial.SerialException, OSError, termios.error)
+# Linux device majors of Unix98 pty slaves (Documentation/admin-guide/devices.txt).
+_PTY_MAJORS = range(136, 144)
+
+PARITY_CHECKED = 'on (INPCK, PARMRK)'
+PARITY_NONE = 'off (parity none)'
+PARITY_PTY = 'not possible: a pseudo-terminal carries no parity bit'
+
+
+def is_pseudo_terminal(path: str) -> bool:
+    """True if `path` (a symlink is followed) is a pty slave, as an emulator's port is."""
+    try:
+        return os.major(os.stat(path).st_rdev) in _PTY_MAJORS
+    except OSError:
+        return False
 
 
 class SerialLink:
@@ -42,6 +67,9 @@ class SerialLink:
         self._serial: serial.Serial | None = None
         self._backoff = backoff_initial
         self._next_attempt = 0.0
+        self._marks: ParityMarkDecoder | None = None
+        self.parity_check = ''  # how received parity is checked, set on each opening
+        self.line_errors = 0  # bytes received with a parity/framing error (or a break)
         self.opens = 0
         self.bytes_rx = 0
         self.bytes_tx = 0
@@ -59,16 +87,34 @@ class SerialLink:
         now = self._clock()
         if now < self._next_attempt:
             return False
+        # A pty drops PARENB, and re-opening one with it fails (EINVAL: the only change asked
+        # for is refused), so an emulator's port is opened without parity.
+        pty = is_pseudo_terminal(self.port)
+        parity = 'none' if pty else self.parity
         try:
             port = serial.Serial(self.port, self.baudrate, bytesize=serial.EIGHTBITS,
-                                 parity=PARITIES[self.parity], stopbits=serial.STOPBITS_ONE,
-                                 timeout=0, write_timeout=0.5)
-            port.reset_input_buffer()
+                                 parity=PARITIES[parity], stopbits=serial.STOPBITS_ONE,
+                                 timeout=0, write_timeout=0.5, exclusive=True)
+        except serial.SerialException as exc:
+            busy = exc.errno in (errno.EAGAIN, errno.EWOULDBLOCK, errno.EBUSY)
+            reason = 'in use by another process (held exclusively)' if busy else exc
+            return self._open_failed(now, f'cannot open {self.port}: {reason}')
         except (*_IO_ERRORS, ValueError) as exc:
-            self._fail(f'cannot open {self.port}: {exc}')
-            self._next_attempt = now + self._backoff
-            self._backoff = min(2.0 * self._backoff, self.backoff_max)
-            return False
+            return self._open_failed(now, f'cannot open {self.port}: {exc}')
+        try:
+            if not pty:
+                fcntl.ioctl(port.fileno(), termios.TIOCEXCL)
+            marking = self.parity != 'none'
+            if marking:
+                self._mark_parity_errors(port.fileno())
+            port.reset_input_buffer()
+        except _IO_ERRORS as exc:
+            with contextlib.suppress(*_IO_ERRORS):
+                port.close()
+            return self._open_failed(now, f'cannot set up {self.port}: {exc}')
+        self.parity_check = (PARITY_NONE if not marking else PARITY_PTY if pty
+                             else PARITY_CHECKED)
+        self._marks = ParityMarkDecoder() if marking else None
         self._serial = port
         self._backoff = self.backoff_initial
         self.opens += 1
@@ -85,6 +131,11 @@ class SerialLink:
             self._lost(f'read from {self.port} failed: {exc}')
             return b''
         self.bytes_rx += len(data)
+        if self._marks is None:
+            return data
+        before = self._marks.errors
+        data = self._marks.feed(data)
+        self.line_errors += self._marks.errors - before
         return data
 
     def wait_readable(self, timeout: float, wake_fd: int | None = None) -> bool:
@@ -127,8 +178,25 @@ class SerialLink:
         """Close the port (the next `ensure_open` may re-open it at once)."""
         if self._serial is not None:
             with contextlib.suppress(*_IO_ERRORS):
+                fcntl.ioctl(self._serial.fileno(), termios.TIOCNXCL)
+            with contextlib.suppress(*_IO_ERRORS):
                 self._serial.close()
             self._serial = None
+            self._marks = None
+
+    @staticmethod
+    def _mark_parity_errors(fd: int) -> None:
+        """Check received parity and mark errored bytes (FF 00 x); a real FF comes as FF FF."""
+        attrs = termios.tcgetattr(fd)
+        attrs[0] = (attrs[0] | termios.INPCK | termios.PARMRK) & ~(termios.IGNPAR
+                                                                   | termios.ISTRIP)
+        termios.tcsetattr(fd, termios.TCSANOW, attrs)
+
+    def _open_failed(self, now: float, message: str) -> bool:
+        self._fail(message)
+        self._next_attempt = now + self._backoff
+        self._backoff = min(2.0 * self._backoff, self.backoff_max)
+        return False
 
     def _lost(self, message: str) -> None:
         self.close()

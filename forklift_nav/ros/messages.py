@@ -8,7 +8,7 @@ from __future__ import annotations
 import math
 
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import PoseStamped
+from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 
@@ -31,6 +31,25 @@ def pose_message(pose: Pose2D, frame_id: str, stamp: Time) -> PoseStamped:
     msg.pose.position.y = pose.y
     q = msg.pose.orientation
     q.x, q.y, q.z, q.w = yaw_to_quaternion(pose.theta)
+    return msg
+
+
+# Variance of the axes a planar fix does not measure (z, roll, pitch): large, "unknown", as
+# robot_localization reads a 6x6 row-major (x, y, z, roll, pitch, yaw) covariance.
+UNMEASURED_VARIANCE = 1e6
+
+
+def pose_with_covariance_message(pose: Pose2D, frame_id: str, stamp: Time,
+                                 variance_xy: float,
+                                 variance_yaw: float) -> PoseWithCovarianceStamped:
+    """A planar pose with x, y [m^2] and yaw [rad^2] variances, uncorrelated."""
+    msg = PoseWithCovarianceStamped()
+    stamped = pose_message(pose, frame_id, stamp)
+    msg.header, msg.pose.pose = stamped.header, stamped.pose
+    for i, variance in zip((0, 7, 14, 21, 28, 35),
+                           (variance_xy, variance_xy, UNMEASURED_VARIANCE, UNMEASURED_VARIANCE,
+                            UNMEASURED_VARIANCE, variance_yaw), strict=True):
+        msg.pose.covariance[i] = variance
     return msg
 
 

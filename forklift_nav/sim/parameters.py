@@ -12,6 +12,9 @@ from dataclasses import replace
 from forklift_nav.core.parameters import JOINTS, TRUCK
 from forklift_nav.params.schema import Param, Schema
 
+# The readings of the paper's "random signals with bounds" (`sim.plant.PoseNoise`).
+NOISE_MODELS = ('per-sample', 'bias')
+
 
 def _physical(name: str, default: float, description: str, unit: str = '') -> Param:
     return Param(f'plant.{name}', default, description, unit, 0.0, 1e6)
@@ -59,6 +62,8 @@ DRILL = (
           -100.0, 100.0),
     Param('drill.pose_offset_theta', 0.0, 'hardware: added to the NAV200 heading', 'rad',
           -3.1416, 3.1416),
+    Param('drill.pose_rate', 0.0, 'hardware: the scan head makes fixes at this rate (0: one '
+          'per nav200_scan_period)', 'Hz', 0.0, 100.0),
 )
 
 # Every other value is read at start only: the simulated truck is built once.
@@ -69,6 +74,9 @@ PLANT_SIMULATOR = Schema('plant_simulator', (*(replace(p, read_only=True) for p 
     Param('start.y', 0.0, 'start pose of O_b', 'm', -1e6, 1e6),
     Param('start.theta', 0.0, 'start heading', 'rad', -1e3, 1e3),
     Param('noise', True, 'bounded uniform pose noise of Section 5.1 on the NAV200 readings'),
+    Param('noise_model', 'per-sample', 'per-sample: a fresh uniform draw per reading; bias: '
+          'one constant offset per run from seed (the reading that reproduces the paper)',
+          choices=NOISE_MODELS),
     Param('slip', True, 'slip angle -0.1 sgn(dtheta/dt) at O_b'),
     Param('seed', 0, 'seed of the pose noise', '', 0, 2**31 - 1),
     Param('nav200_link', '/tmp/forklift_nav/nav200', 'stable path of the NAV200 pty (hardware)'),
@@ -76,6 +84,8 @@ PLANT_SIMULATOR = Schema('plant_simulator', (*(replace(p, read_only=True) for p 
     Param('mount_x', 0.0, 'NAV200 head x from O_b, as the driver is told', 'm', -20.0, 20.0),
     Param('mount_y', 0.0, 'NAV200 head y from O_b', 'm', -20.0, 20.0),
     Param('mount_yaw', 0.0, 'NAV200 head yaw', 'rad', -3.1416, 3.1416),
+    Param('nav200_scan_period', 0.125, 'hardware mode: the emulated scan head makes a new fix '
+          'per revolution and answers on its boundary, as the real one (8 Hz)', 's', 0.0, 1.0),
     Param('true_pose_rate', 20.0, 'rate of sim/true_pose and sim/true_odom', 'Hz', 0.1,
           1000.0),
     Param('time_scale', 1.0, 'direct mode: simulated seconds per wall second', '', 0.01, 1000.0),

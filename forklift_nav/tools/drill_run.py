@@ -9,12 +9,12 @@ with a persistent fault, the truck standing for `STAND_HOLD` after the last onse
 
 How each fault is made: pose_freeze and pose_offset through plant_simulator's `drill.*`
 parameters (SetParametersAtomically: an offset's three values at once), pose_rate through
-nav200_driver's `rate` (and back to its start value), the unplugs through plant_simulator's
-`~/nav200_connected` and `~/plc_connected`, kill and pause with SIGKILL (then a restart with the
-same command line) and SIGSTOP/SIGCONT. A restarted controller has forgotten the goal; it is
-sent again, as a fleet manager would. A restarted nav200_driver gets a new pty (the emulated
-cable pulled and plugged back while the driver is down): on Linux 6.18 a pty that has once
-been set to 8E1 refuses PARENB on the next open (EINVAL), which a real port would not.
+nav200_driver's `rate` and plant_simulator's `drill.pose_rate` (the driver polls and the
+emulated scan head makes fixes at that rate; both back to their start values after), the
+unplugs through plant_simulator's `~/nav200_connected` and `~/plc_connected`, kill and pause
+with SIGKILL (then a restart with the same command line: a restarted driver opens the same pty
+again) and SIGSTOP/SIGCONT. A restarted controller has forgotten the goal; it is sent again, as
+a fleet manager would.
 """
 from __future__ import annotations
 
@@ -128,7 +128,6 @@ class Injector:
         self.paused: set[str] = set()
         self.restarted: list[tuple[float, str]] = []
         self._pending: list[tuple[Injection, Any]] = []
-        self._cables_out: set[str] = set()
         self._events = sorted(
             [(f.at, k, True) for k, f in enumerate(drill.faults)]
             + [(f.end, k, False) for k, f in enumerate(drill.faults) if f.end is not None],
@@ -141,9 +140,8 @@ class Injector:
                 ('plc_unplug', SetBool, 'plant_simulator/plc_connected'),
                 ('sim', SetParametersAtomically, 'plant_simulator/set_parameters_atomically'),
                 ('pose_rate', SetParameters, 'nav200_driver/set_parameters')):
-            wanted = kinds & {'pose_freeze', 'pose_offset'} if kind == 'sim' else kind in kinds
-            wanted = wanted or (kind == 'nav200_unplug' and any(
-                f.kind == 'kill' and f.node == 'nav200_driver' for f in drill.faults))
+            wanted = (kinds & {'pose_freeze', 'pose_offset', 'pose_rate'} if kind == 'sim'
+                      else kind in kinds)
             if wanted:
                 self._clients[kind] = node.create_client(srv, f'{ns}/{name}')
 
@@ -165,7 +163,6 @@ class Injector:
     def _act(self, injection: Injection, start: bool, t: float) -> None:
         f = injection.fault
         if f.kind in ('nav200_unplug', 'plc_unplug'):
-            (self._cables_out.add if start else self._cables_out.discard)(f.kind)
             self._call(injection, f.kind, SetBool.Request(data=not start))
         elif f.kind == 'pose_freeze':
             self._set_sim(injection, {'drill.pose_freeze': start})
@@ -173,19 +170,15 @@ class Injector:
             dx, dy, dtheta = (f.dx, f.dy, f.dtheta) if start else (0.0, 0.0, 0.0)
             self._set_sim(injection, {'drill.pose_offset_x': dx, 'drill.pose_offset_y': dy,
                                       'drill.pose_offset_theta': dtheta})
-        elif f.kind == 'pose_rate':
+        elif f.kind == 'pose_rate':   # the driver polls at hz and the scan head keeps up
             rate = Parameter('rate', value=f.hz if start else self._rate)
             self._call(injection, 'pose_rate',
                        SetParameters.Request(parameters=[rate.to_parameter_msg()]))
+            self._set_sim(injection, {'drill.pose_rate': f.hz if start else 0.0})
         elif f.kind == 'kill':
             if start:
                 self.graph.process(f.node).send_signal(signal.SIGKILL)
                 self.down.add(f.node)
-            elif f.node == 'nav200_driver' and 'nav200_unplug' not in self._cables_out:
-                cable = self._clients['nav200_unplug']
-                cable.call_async(SetBool.Request(data=False)).add_done_callback(
-                    lambda _: cable.call_async(SetBool.Request(data=True)).add_done_callback(
-                        lambda _: self._restart(f.node, t)))
             else:
                 self._restart(f.node, t)
         elif f.kind == 'pause':

@@ -12,7 +12,8 @@ import pytest
 from forklift_nav.core.health import ERROR, HealthReport, OK, WARN
 from forklift_nav.nav200 import Position
 from forklift_nav.nav200.diagnostics import FAILURES_FOR_ERROR, health_reports
-from forklift_nav.nav200.session import DriverConfig, SessionSnapshot
+from forklift_nav.nav200.driver_config import DriverConfig
+from forklift_nav.nav200.session_snapshot import SessionSnapshot
 
 PORT = '/dev/nav200'
 
@@ -20,8 +21,10 @@ PORT = '/dev/nav200'
 HEALTHY = SessionSnapshot(
     state='positioning', version='1.3.2 NAV200 emulator', polls=120, frames_ok=125,
     timeouts=2, bcc_errors=1, device_errors=1, last_device_error='no reflectors in layer',
-    unexpected_replies=0, discarded_bytes=7, consecutive_failures=0, fixes=110,
-    invalid_fixes=3, low_quality_fixes=4, last_position=Position(1.0, 2.0, 0.5, 95, 6),
+    unexpected_replies=0, discarded_bytes=7, consecutive_failures=0, retries=3, reinits=1,
+    parity_check='on (INPCK, PARMRK)', line_errors=1, parity_errors=1, fixes=110,
+    invalid_fixes=3, low_quality_fixes=4, repeated_fixes=5, implausible_fixes=1,
+    expected_rate=10.0, last_position=Position(1.0, 2.0, 0.5, 95, 6),
     last_fix_age=0.04, rate=10.0, rate_window=2.0, rate_events=110, connected=True,
     bytes_rx=2100, bytes_tx=900, opens=2, last_error='', port_errors=3, feedback_messages=40,
     feedback_age=0.02, feedback_errors=1, speed_requests=35, last_speed_sent=(0.5, 0.0, -0.1))
@@ -30,12 +33,14 @@ SPEED_INPUT = DriverConfig(use_speed_input=True, feedback_timeout=0.3)
 LINK_KEYS = ['port', 'baudrate', 'parity', 'connected', 'state', 'device_version', 'bytes_rx',
              'bytes_tx', 'position_requests', 'frames_ok', 'timeouts', 'bcc_errors',
              'device_errors', 'last_device_error', 'unexpected_replies', 'discarded_bytes',
-             'port_errors', 'reconnects', 'consecutive_failures', 'last_error']
+             'port_errors', 'reconnects', 'consecutive_failures', 'retries', 'reinits',
+             'parity_check', 'line_errors', 'parity_errors', 'last_error']
 RATE_KEYS = ['Events since startup', 'Duration of window (s)', 'Actual frequency (Hz)',
              'Target frequency (Hz)', 'Minimum acceptable frequency (Hz)',
              'Maximum acceptable frequency (Hz)']
 QUALITY_KEYS = ['last_quality', 'last_reflectors', 'min_quality', 'fixes_published',
-                'invalid_fixes', 'low_quality_fixes', 'last_fix_age_s']
+                'invalid_fixes', 'low_quality_fixes', 'repeated_fixes', 'implausible_fixes',
+                'last_fix_age_s']
 SPEED_KEYS = ['speed_telegram', 'feedback_messages', 'feedback_age_s', 'feedback_errors',
               'speed_requests', 'last_vx', 'last_vy', 'last_omega']
 
@@ -61,14 +66,16 @@ def test_a_healthy_session_reports_every_task_ok_with_the_documented_keys() -> N
         'bytes_tx': 900, 'position_requests': 120, 'frames_ok': 125, 'timeouts': 2,
         'bcc_errors': 1, 'device_errors': 1, 'last_device_error': 'no reflectors in layer',
         'unexpected_replies': 0, 'discarded_bytes': 7, 'port_errors': 3, 'reconnects': 1,
-        'consecutive_failures': 0, 'last_error': ''}
+        'consecutive_failures': 0, 'retries': 3, 'reinits': 1,
+        'parity_check': 'on (INPCK, PARMRK)', 'line_errors': 1, 'parity_errors': 1,
+        'last_error': ''}
     assert rate == {'Events since startup': 110, 'Duration of window (s)': 2.0,
                     'Actual frequency (Hz)': 10.0, 'Target frequency (Hz)': 10.0,
                     'Minimum acceptable frequency (Hz)': 9.0,
                     'Maximum acceptable frequency (Hz)': 11.0}
     assert quality == {'last_quality': 95, 'last_reflectors': 6, 'min_quality': 50,
                        'fixes_published': 110, 'invalid_fixes': 3, 'low_quality_fixes': 4,
-                       'last_fix_age_s': 0.04}
+                       'repeated_fixes': 5, 'implausible_fixes': 1, 'last_fix_age_s': 0.04}
     assert speed == {'speed_telegram': 'Pw', 'feedback_messages': 40, 'feedback_age_s': 0.02,
                      'feedback_errors': 1, 'speed_requests': 35, 'last_vx': 0.5,
                      'last_vy': 0.0, 'last_omega': -0.1}
@@ -111,11 +118,20 @@ def test_pose_rate_levels_within_ten_percent_of_the_target(changes: dict, level:
     assert status.values['Actual frequency (Hz)'] == changes['rate']
 
 
-def test_pose_rate_follows_the_configured_target() -> None:
-    status = report('pose rate', DriverConfig(rate=20.0), rate=10.0)
+def test_pose_rate_is_judged_against_what_the_scan_head_can_give() -> None:
+    # 10 Hz polls of an 8 Hz scan head: 8 new fixes a second are all there is.
+    config = DriverConfig(rate=10.0)
+    assert config.expected_rate == 8.0
+    status = report('pose rate', config, rate=8.0, expected_rate=config.expected_rate)
+    assert (status.level, status.message) == (OK, 'Desired frequency met')
+    assert status.values['Target frequency (Hz)'] == 8.0
+    status = report('pose rate', config, rate=6.0, expected_rate=config.expected_rate)
     assert (status.level, status.message) == (WARN, 'Frequency too low.')
-    assert status.values['Target frequency (Hz)'] == 20.0
-    assert status.values['Minimum acceptable frequency (Hz)'] == pytest.approx(18.0)
+    # A device that answers every 10 Hz request with a new fix is fine; more is not.
+    assert report('pose rate', config, rate=10.0, expected_rate=8.0).level == OK
+    assert report('pose rate', config, rate=11.5, expected_rate=8.0).level == WARN
+    assert DriverConfig(rate=5.0).expected_rate == 5.0
+    assert status.values['Minimum acceptable frequency (Hz)'] == pytest.approx(7.2)
 
 
 @pytest.mark.parametrize(('position', 'level', 'message'), [

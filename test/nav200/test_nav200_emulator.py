@@ -289,11 +289,44 @@ def test_scan_period_answers_at_scan_boundaries(make) -> None:
     assert second.sampled - first.sampled >= 0.15
 
 
+def test_latest_answers_at_once_with_the_fix_of_the_current_revolution(make) -> None:
+    count = iter(range(1000))
+    emulator, client = make(lambda: (0.01 * next(count), 0.0, 0.0), scan_period=0.5,
+                            scan_answer='latest')
+    _positioning(client)
+    replies = []
+    start = time.monotonic()
+    for _ in range(3):
+        replies.append(nav200.decode_position(client.ask(nav200.get_position())))
+    assert time.monotonic() - start < 0.3   # at once, not at the next boundary
+    # Asked three times within one revolution (unless one just ended): repeats.
+    assert len(set(replies)) <= 2
+    time.sleep(0.5)
+    assert nav200.decode_position(client.ask(nav200.get_position())) not in replies
+    sent = list(emulator.sent_positions)
+    assert all(entry.intact for entry in sent)
+
+
+def test_setup_delay_holds_back_mode_changes_and_the_layer_only(make) -> None:
+    _, client = make(setup_delay=0.4)
+    for request in (nav200.standby(), nav200.positioning(), nav200.select_layer(0)):
+        start = time.monotonic()
+        assert client.ask(request, timeout=2.0).code == nav200.reply_code(request.code)
+        assert time.monotonic() - start >= 0.38
+    start = time.monotonic()
+    assert client.ask(nav200.get_position()).code == 'PP'
+    assert time.monotonic() - start < 0.3
+
+
 def test_bad_constructor_arguments() -> None:
     with pytest.raises(ValueError, match='mount'):
         Nav200Emulator(lambda: TRUCK, mount=(0.0, math.nan, 0.0))
     with pytest.raises(ValueError, match='scan_period'):
         Nav200Emulator(lambda: TRUCK, scan_period=-1.0)
+    with pytest.raises(ValueError, match='setup_delay'):
+        Nav200Emulator(lambda: TRUCK, setup_delay=-1.0)
+    with pytest.raises(ValueError, match='scan_answer'):
+        Nav200Emulator(lambda: TRUCK, scan_answer='never')
 
 
 def test_command_line_emulator(tmp_path, processes: Processes) -> None:

@@ -19,18 +19,17 @@ import time
 import pytest
 
 from forklift_nav import nav200
+from forklift_nav.core.geometry import Pose2D
+from forklift_nav.nav200.driver_config import DriverConfig
 from forklift_nav.nav200.emulator import Nav200Emulator
-from forklift_nav.nav200.session import (
-    DriverConfig,
-    Fix,
-    LOG_INTERVAL,
-    Nav200Session,
-    SessionSnapshot,
-)
+from forklift_nav.nav200.fix_checks import fix_variances
+from forklift_nav.nav200.session import Fix, LOG_INTERVAL, Nav200Session
+from forklift_nav.nav200.session_snapshot import SessionSnapshot
 from forklift_nav.ports.serial_link import SerialLink
 
 TIMEOUT = 0.2  # the reply timeout in these tests (the driver's default is 0.5 s)
-CONFIG = DriverConfig(rate=40.0, timeout=TIMEOUT)   # fast polls: short tests
+# Fast polls and short setup replies: short tests (the driver's setup timeout is 5 s).
+CONFIG = DriverConfig(rate=40.0, timeout=TIMEOUT, setup_timeout=TIMEOUT)
 HEADING = 0.5
 
 
@@ -204,7 +203,7 @@ def test_polls_at_the_configured_rate_and_a_late_slot_restarts_the_schedule(make
 # Faults: counted, logged once, never published
 
 # case: emulator fault, count, other inject() arguments, snapshot counter, logged fault kind,
-# whether the setup is re-run
+# whether the request failed (and is retried: fewer than failures_before_reinit in a row)
 FAULTS = {
     'no_fix': ('quality', 3, {'quality': -1}, 'invalid_fixes', 'no_fix', False),
     'no_fix_2': ('quality', 2, {'quality': -2}, 'invalid_fixes', 'no_fix', False),
@@ -218,10 +217,11 @@ FAULTS = {
 
 @pytest.mark.parametrize('case', list(FAULTS))
 def test_a_bad_reply_is_counted_logged_once_and_never_published(make, case: str) -> None:
-    fault, count, options, counter, kind, reinit = FAULTS[case]
+    fault, count, options, counter, kind, failed = FAULTS[case]
     rig = make()
     rig.wait_for_fixes(3)
     before = getattr(rig.snapshot(), counter)
+    retries = rig.snapshot().retries
     first = len(rig.emulator.sent_positions)
     rig.emulator.inject(fault, count, **options)
     wait_until(lambda: rig.emulator.pending_faults == 0, f'the {case} faults')
@@ -234,17 +234,15 @@ def test_a_bad_reply_is_counted_logged_once_and_never_published(make, case: str)
     assert len(faulted) == count and not any(sent[i].intact for i in faulted)
     rig.check_fixes()
     assert (rig.warnings(), rig.recoveries()) == ([kind], [kind])
-    # A failed request starts over from standby (the version is asked once per opening);
-    # a reply that only carries a bad fix keeps the device positioning. The k-th PP is
-    # answered by the k-th entry of sent_positions.
+    # A failed request is retried, fewer than failures_before_reinit failures in a row never
+    # re-run the setup; after a timeout a PL echo first makes sure that no late reply is
+    # still to come. A reply that only carries a bad fix is no failure at all. The k-th PP
+    # is answered by the k-th entry of sent_positions.
     polls = [i for i, code in enumerate(rig.codes()) if code == 'PP']
-    after_fault = rig.codes()[polls[faulted[0]] + 1:polls[faulted[0]] + 5]
-    if reinit:
-        assert after_fault == ['SA', 'PA', 'PL', 'PP']
-        assert rig.emulator.requests['SA'] == 1 + count
-        assert rig.emulator.requests['SV'] == 1
-    else:
-        assert after_fault == ['PP'] * 4 and rig.emulator.requests['SA'] == 1
+    after_fault = rig.codes()[polls[faulted[0]] + 1:polls[faulted[0]] + 3]
+    assert after_fault == (['PL', 'PP'] if kind == 'timeout' else ['PP', 'PP'])
+    assert rig.emulator.requests['SA'] == 1
+    assert (snapshot.retries - retries, snapshot.reinits) == (count if failed else 0, 0)
     if case == 'error':
         assert 'no reflectors in layer' in snapshot.last_device_error
 
@@ -267,7 +265,7 @@ def test_intact_replies_in_line_noise_or_pieces_are_published(make, fault: str) 
         # Noise that ends like the awaited reply's header makes a complete frame with a bad
         # BCC out of it and the reply's first bytes: the request fails at once (that rule is
         # docs/nav200_driver.md "bad BCC"), the reply is lost and counted as a BCC error.
-        failed = rig.emulator.requests['SA'] - 1
+        failed = rig.snapshot().bcc_errors
         rig.check_fixes(lost=failed)
         assert rig.snapshot().bcc_errors >= failed and rig.warnings() in ([], ['bcc'])
         assert rig.snapshot().discarded_bytes >= rig.emulator.garbage_bytes
@@ -276,14 +274,17 @@ def test_intact_replies_in_line_noise_or_pieces_are_published(make, fault: str) 
 def test_failures_in_a_row_are_counted_until_a_good_reply(make) -> None:
     rig = make()
     rig.wait_for_fixes(3)
-    # The poll and then every standby request of the set-up go unanswered: 6 x TIMEOUT.
+    # A poll and the PL after its timeout, then four standby requests of the new set-up go
+    # unanswered: 6 x TIMEOUT.
     rig.emulator.inject('drop', count=6, any_reply=True)
     wait_until(lambda: rig.snapshot().consecutive_failures >= 3, 'three failures in a row')
     assert rig.snapshot().state == 'initialising'
     rig.wait_for_fixes(2)
     snapshot = rig.snapshot()
     assert (snapshot.consecutive_failures, snapshot.timeouts) == (0, 6)
-    assert rig.codes().count('SA') == 1 + 6
+    assert rig.codes().count('SA') == 1 + 5
+    # Re-initialised after the failed PL and after each failed set-up; no poll was retried.
+    assert (snapshot.retries, snapshot.reinits) == (0, 5)
     assert (rig.warnings(), rig.recoveries()) == (['timeout'], ['timeout'])
 
 
@@ -462,3 +463,104 @@ def test_stop_ends_a_pending_request_at_once(make) -> None:
     # Stopping is no failure of the device.
     snapshot = rig.snapshot()
     assert (snapshot.timeouts, snapshot.consecutive_failures) == (0, 0)
+
+
+# ---------------------------------------------------------------------------------------------
+# The device as it really behaves: slow setup replies, retries, its scan rate, bad fixes
+
+def test_slow_setup_replies_need_the_setup_timeout(make) -> None:
+    # The emulator takes 0.8 s to acknowledge SA, PA and PL. With the position timeout for
+    # them too (the old behaviour) the driver never reaches positioning and loops on SA.
+    short = make(dataclasses.replace(CONFIG, rate=10.0, timeout=0.5, setup_timeout=0.5),
+                 setup_delay=0.8)
+    time.sleep(3.0)
+    snapshot = short.snapshot()
+    assert snapshot.fixes == 0 and snapshot.state == 'initialising'
+    assert short.codes().count('SA') >= 3 and 'PP' not in short.codes()
+    short.close()
+    # With its own timeout (the default: 5 s, as Player) the set-up passes at once.
+    rig = make(dataclasses.replace(CONFIG, rate=10.0, timeout=0.5, setup_timeout=5.0),
+               setup_delay=0.8)
+    rig.wait_for_fixes(5, timeout=15.0)
+    snapshot = rig.snapshot()
+    assert (snapshot.state, snapshot.timeouts, snapshot.reinits) == ('positioning', 0, 0)
+    assert rig.emulator.requests['SA'] == 1
+    rig.check_fixes()
+
+
+def test_single_bad_replies_are_retried_and_only_repeated_ones_reinitialise(make) -> None:
+    rig = make()
+    rig.wait_for_fixes(3)
+    for _ in range(7):   # seven corrupted replies, each between good ones
+        rig.emulator.inject('bad_bcc')
+        wait_until(lambda: rig.emulator.pending_faults == 0, 'the bad reply')
+        rig.wait_for_fixes(2)
+    snapshot = rig.snapshot()
+    assert (snapshot.bcc_errors, snapshot.retries, snapshot.reinits) == (7, 7, 0)
+    assert rig.emulator.requests['SA'] == 1
+    rig.check_fixes()
+    # failures_before_reinit (3) in a row: the set-up runs again, once.
+    first = len(rig.requests)
+    rig.emulator.inject('bad_bcc', count=3)
+    wait_until(lambda: rig.emulator.pending_faults == 0, 'the bad replies')
+    rig.wait_for_fixes(3)
+    snapshot = rig.snapshot()
+    assert (snapshot.bcc_errors, snapshot.retries, snapshot.reinits) == (10, 9, 1)
+    assert rig.codes(first)[:6] == ['PP', 'PP', 'PP', 'SA', 'PA', 'PL']
+    assert rig.emulator.requests['SA'] == 2 and rig.emulator.requests['SV'] == 1
+
+
+@pytest.mark.parametrize('answer', ['boundary', 'latest'])
+def test_an_8_hz_scan_head_polled_at_10_hz_gives_8_new_fixes_a_second(make,
+                                                                       answer: str) -> None:
+    rig = make(dataclasses.replace(CONFIG, rate=10.0, timeout=0.5), scan_period=0.125,
+               scan_answer=answer)
+    rig.wait_for_fixes(4)
+    start = len(rig.fixes)
+    time.sleep(3.0)
+    rate = (len(rig.fixes) - start) / 3.0
+    snapshot = rig.snapshot()
+    assert rate == pytest.approx(8.0, abs=0.7) and snapshot.expected_rate == 8.0
+    assert snapshot.rate == pytest.approx(8.0, abs=0.7)
+    stamps = [fix.stamp for fix in rig.fixes[start:]]
+    intervals = [b - a for a, b in itertools.pairwise(stamps)]
+    assert statistics.mean(intervals) == pytest.approx(0.125, abs=0.015)
+    if answer == 'latest':
+        # Polled every 0.1 s, every fifth request falls in the revolution before: a repeat.
+        # The fixes come 0.1 s apart with a gap of 0.2 s every fifth: T is 0.125 on average.
+        assert snapshot.repeated_fixes >= 3 and snapshot.polls > snapshot.fixes
+        assert snapshot.timeouts == 0 and max(intervals) < 0.25
+        assert statistics.median(intervals) == pytest.approx(0.1, abs=0.02)
+    else:
+        # Each request waits for the next boundary: a regular 0.125 s.
+        assert snapshot.repeated_fixes == 0
+        assert statistics.median(intervals) == pytest.approx(0.125, abs=0.02)
+    rig.check_fixes(lost=snapshot.repeated_fixes)   # each fix published once
+
+
+def test_implausible_fixes_are_refused(make) -> None:
+    rig = make()
+    rig.wait_for_fixes(3)
+    # A jump of 5 m in one poll: the truck cannot make it (1.5 m/s).
+    rig.emulator.offset = Pose2D(5.0, 0.0, 0.0)
+    wait_until(lambda: rig.snapshot().implausible_fixes >= 3, 'refused jumps')
+    count = len(rig.fixes)
+    rig.emulator.offset = Pose2D(0.0, 0.0, 0.0)
+    rig.wait_for_fixes(3)
+    assert all(fix.pose.x < 1.0 for fix in rig.fixes[count:])
+    assert 'implausible' in rig.warnings() and 'implausible' in rig.recoveries()
+    # Outside the workspace: refused however long it lasts.
+    refused = rig.snapshot().implausible_fixes
+    rig.session.reconfigure(dataclasses.replace(
+        CONFIG, limits=dataclasses.replace(CONFIG.limits, x_max=-1.0)))
+    wait_until(lambda: rig.snapshot().implausible_fixes >= refused + 5, 'fixes outside')
+    count = len(rig.fixes)
+    time.sleep(0.3)
+    assert len(rig.fixes) == count
+
+
+def test_each_fix_carries_variances_from_its_quality(make) -> None:
+    rig = make()
+    rig.wait_for_fixes(2)
+    assert rig.fixes[-1].variances == pytest.approx(
+        fix_variances(95, CONFIG.stddev_xy, CONFIG.stddev_yaw, CONFIG.mount))

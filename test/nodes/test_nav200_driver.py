@@ -18,7 +18,7 @@ import signal
 import statistics
 import time
 
-from geometry_msgs.msg import PoseStamped
+from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
 from process_harness import Process, Processes, ros_args, tool
 import pytest
 from rclpy.parameter import Parameter
@@ -36,6 +36,7 @@ from forklift_nav.core.geometry import (
 )
 from forklift_nav.core.health import ERROR, OK, WARN
 from forklift_nav.nav200.emulator import Nav200Emulator, SentPosition
+from forklift_nav.nav200.fix_checks import fix_variances
 from forklift_nav.nav200.parameters import NAV200_DRIVER
 from forklift_nav.nav200.session import drive_to_body_velocity, LOG_INTERVAL
 from forklift_nav.params.params_file import node_params
@@ -236,7 +237,9 @@ def test_poses_arrive_at_10_hz_and_match_the_emulated_pose(rig: Rig) -> None:
     link = diagnostics.get(port, 'serial link')
     assert link.level == OK and link.values['connected'] == 'true'
     assert link.values['device_version'] == '1.3.2 NAV200 emulator'
-    assert diagnostics.value(port, 'pose rate', 'Target frequency (Hz)') == '10'
+    # Judged against the 8 Hz scan head; the emulator measures at every request, 10 Hz.
+    assert diagnostics.value(port, 'pose rate', 'Target frequency (Hz)') == '8'
+    assert diagnostics.level(port, 'pose rate') == OK
     quality = diagnostics.get(port, 'position quality').values
     assert (quality['last_quality'], quality['last_reflectors']) == ('95', '6')
     assert rig.emulator.requests['SA'] >= 1 and rig.emulator.requests['PA'] >= 1
@@ -325,6 +328,31 @@ def test_parameters_change_at_runtime(rig: Rig) -> None:
     assert_poses_correct(ros, rig.poses, rig.emulator)
 
 
+def test_the_pose_also_comes_with_its_covariance(rig: Rig) -> None:
+    ros = rig.ros
+    with_covariance: list[PoseWithCovarianceStamped] = []
+    subscription = ros.node.create_subscription(
+        PoseWithCovarianceStamped, f'{rig.driver.namespace}/pose_with_covariance',
+        with_covariance.append, QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+    try:
+        ros.spin_until(lambda: len(with_covariance) >= 10, 'poses with covariance', 20.0)
+        rig.wait_for_new_poses(3)
+    finally:
+        ros.node.destroy_subscription(subscription)
+    by_stamp = {(m.header.stamp.sec, m.header.stamp.nanosec): m for m in rig.poses.reliable}
+    variance_xy, variance_yaw = fix_variances(95, NAV200_DRIVER['stddev_xy'].default,
+                                              NAV200_DRIVER['stddev_yaw'].default,
+                                              Pose2D(0.0, 0.0, 0.0))
+    for msg in with_covariance:
+        twin = by_stamp[(msg.header.stamp.sec, msg.header.stamp.nanosec)]  # same stamp
+        assert msg.header.frame_id == twin.header.frame_id == 'map'
+        assert msg.pose.pose == twin.pose
+        c = msg.pose.covariance
+        assert (c[0], c[7], c[35]) == pytest.approx((variance_xy, variance_xy, variance_yaw))
+        assert c[14] == c[21] == c[28] == 1e6
+        assert sum(abs(v) for i, v in enumerate(c) if i not in (0, 7, 14, 21, 28, 35)) == 0
+
+
 def test_sigint_stops_the_driver_cleanly_without_log_flood(rig: Rig) -> None:
     assert rig.driver.process.stop(signal.SIGINT) == 0
     output = rig.driver.process.output()
@@ -361,6 +389,40 @@ def test_port_missing_at_start_then_appearing(ros, tmp_path, start_driver,
     assert_poses_correct(ros, poses, emulator)
     assert driver.process.stop(signal.SIGTERM) == 0  # a service manager stops it with SIGTERM
     assert 'Traceback' not in driver.process.output()
+
+
+def test_a_second_driver_cannot_take_the_port(ros, tmp_path, start_driver,
+                                              start_emulator) -> None:
+    emulator = start_emulator(moving_pose(2.0, 1.0, 0.0), str(tmp_path / 'nav200'))
+    poses = PoseLog(ros, '/nav200_owner/pose')
+    owner = start_driver('/nav200_owner', emulator.path)
+    ros.spin_until(lambda: len(poses.reliable) >= 5, 'poses from the owner', 30.0)
+    # (Its statuses would have the owner's hardware_id: only its log is read.)
+    thief = start_driver('/nav200_thief', emulator.path)
+    thief.process.wait_until(lambda: 'in use by another process' in thief.process.output(),
+                             'the refusal', 20.0)
+    count = len(poses.reliable)
+    ros.spin_until(lambda: len(poses.reliable) >= count + 5, 'the owner keeps its line', 10.0)
+    assert thief.process.stop(signal.SIGTERM) == 0
+    output = thief.process.output()
+    assert output.count('in use by another process') == 1 and 'Traceback' not in output
+    assert owner.process.running
+    assert_poses_correct(ros, poses, emulator)
+
+
+def test_a_killed_driver_restarted_gets_fixes_without_a_cable_pull(ros, tmp_path, start_driver,
+                                                                   start_emulator) -> None:
+    emulator = start_emulator(moving_pose(1.0, 1.0, 0.0), str(tmp_path / 'nav200'))
+    poses = PoseLog(ros, '/nav200_restart/pose')
+    first = start_driver('/nav200_restart', emulator.path)
+    ros.spin_until(lambda: len(poses.reliable) >= 5, 'poses from the first driver', 30.0)
+    assert first.process.stop(signal.SIGKILL) == -signal.SIGKILL
+    count = len(poses.reliable)
+    second = start_driver('/nav200_restart', emulator.path)
+    ros.spin_until(lambda: len(poses.reliable) >= count + 10, 'poses after the restart', 30.0)
+    assert emulator.is_present and second.process.running
+    assert 'cannot open' not in second.process.output()
+    assert_poses_correct(ros, poses, emulator)
 
 
 def test_mount_offset_and_speed_input(ros, tmp_path, start_driver, start_emulator) -> None:

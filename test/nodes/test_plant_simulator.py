@@ -1,4 +1,4 @@
-"""`plant_simulator`: direct mode, the truth on sim/true_odom, the drill parameters.
+"""`plant_simulator`: direct mode, the truth on sim/true_odom, the drill parameters, re-opens.
 
 Direct mode runs faster than real time through /clock and use_sim_time; sim/true_odom carries
 the model's own speeds and time; `drill.*` freeze or offset the NAV200 emulator (hardware).
@@ -7,8 +7,10 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+import signal
 import time
 
+from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
 from process_harness import Processes, ros_args
 import pytest
@@ -157,3 +159,29 @@ def test_drill_parameters_freeze_and_offset_the_nav200(processes: Processes,
         tester.close()
         assert sim.stop() == 0, sim.output()
     assert 'drill: NAV200 frozen' in sim.output()
+
+
+def test_a_restarted_nav200_driver_reopens_the_simulators_pty(processes: Processes,
+                                                              tmp_path: Path) -> None:
+    # Re-opening the same pty with even parity failed with EINVAL (a pty drops PARENB), so
+    # a killed driver got no fixes again until a simulated cable pull made a new pty.
+    ns = namespace('nav200restart')
+    link = tmp_path / 'nav200'
+    sim = processes.start('plant_simulator', *ros_args(ns, {
+        'nav200_link': str(link), 'plc_link': str(tmp_path / 'plc')}, default_params_file()))
+    sim.wait_until(link.exists, 'the NAV200 link', 20.0)
+    tester = RosTestNode('nav200_restart_test')
+    poses: list[PoseStamped] = []
+    tester.node.create_subscription(PoseStamped, f'{ns}/pose', poses.append, 10)
+    try:
+        for attempt in range(2):
+            driver = processes.start('nav200_driver', *ros_args(ns, {'port': str(link)}))
+            target = len(poses) + 5
+            tester.spin_until(lambda target=target: len(poses) >= target,
+                              f'poses from driver {attempt + 1}', 30.0)
+            assert 'cannot open' not in driver.output(), driver.output()
+            assert driver.stop(signal.SIGKILL) == -signal.SIGKILL
+    finally:
+        tester.close()
+        assert sim.stop() == 0, sim.output()
+    assert 'cable' not in sim.output()   # no cable was pulled

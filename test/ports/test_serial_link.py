@@ -1,7 +1,9 @@
-"""`SerialLink` through a real pseudo-terminal: I/O, a port that vanishes, and re-opening.
+"""`SerialLink` through a real pseudo-terminal: I/O, vanishing, re-opening, locks, parity.
 
-The device side is a `PtyDevice` behind a symlink, as the emulators use it; the link's clock is
-moved by hand so that the back-off is checked exactly, without sleeping.
+The exclusive lock and the parity check are tested as far as a pty allows (the termios flags
+on the real fd, marked bytes). The device side is a `PtyDevice` behind a symlink, as the
+emulators use it; the link's clock is moved by hand so that the back-off is checked exactly,
+without sleeping.
 """
 from __future__ import annotations
 
@@ -9,13 +11,15 @@ from collections.abc import Iterator
 import itertools
 import os
 from pathlib import Path
+import termios
 import time
 
 from manual_clock import ManualClock
 import pytest
 
+from forklift_nav.ports.parity_marks import ParityMarkDecoder
 from forklift_nav.ports.pty_device import PtyDevice
-from forklift_nav.ports.serial_link import SerialLink
+from forklift_nav.ports.serial_link import PARITY_NONE, PARITY_PTY, SerialLink
 
 BACKOFF, BACKOFF_MAX = 0.25, 4.0
 
@@ -159,3 +163,85 @@ def test_the_back_off_starts_afresh_once_the_port_opens(
 def test_an_unknown_parity_is_refused(device: PtyDevice) -> None:
     with pytest.raises(ValueError, match='parity'):
         SerialLink(device.path, 19200, 'mark')
+
+
+# ---------------------------------------------------------------------------------------------
+# Exclusive opening and the parity check
+
+def test_a_second_open_of_an_open_port_fails_with_one_clear_error(
+        link: SerialLink, device: PtyDevice, clock: ManualClock) -> None:
+    assert link.ensure_open()
+    thief = SerialLink(device.path, 19200, 'even', clock=clock)
+    assert not thief.ensure_open()
+    assert thief.last_error == (f'cannot open {device.path}: in use by another process '
+                                '(held exclusively)')
+    assert thief.faults.counts == {'port': 1}
+    # The lock goes with the holder (and with a killed process): then the port opens.
+    link.close()
+    clock.advance(BACKOFF)
+    assert thief.ensure_open()
+    thief.close()
+
+
+def test_the_same_pty_reopens_at_once(link: SerialLink, clock: ManualClock) -> None:
+    # Opening a pty with PARENB again failed with EINVAL (a pty drops the bit); a pty is
+    # opened without parity, and says so.
+    for _ in range(3):
+        assert link.ensure_open(), link.last_error
+        assert link.parity_check == PARITY_PTY
+        link.close()
+
+
+def test_parity_errors_are_checked_and_marked_on_the_real_fd(
+        link: SerialLink, device: PtyDevice) -> None:
+    assert link.ensure_open()
+    fd = os.open(device.path, os.O_RDWR | os.O_NOCTTY)   # termios are the tty's, not the fd's
+    try:
+        iflag = termios.tcgetattr(fd)[0]
+    finally:
+        os.close(fd)
+    assert iflag & termios.INPCK and iflag & termios.PARMRK
+    assert not iflag & (termios.IGNPAR | termios.ISTRIP)
+    # With PARMRK the line discipline doubles a real 0xFF; the link undoes it.
+    assert device.write(b'\x02\xff\x11\xff')
+    assert receive(link, 4) == b'\x02\xff\x11\xff' and link.line_errors == 0
+    assert link.bytes_rx == 6
+
+
+def test_marked_bytes_are_dropped_and_counted(link: SerialLink, device: PtyDevice) -> None:
+    # A pty cannot make a parity error. With PARMRK cleared on it, the line discipline
+    # passes bytes as written, so the device can write the marks a real UART's driver
+    # would deliver: FF 00 x for a byte x received with a parity error.
+    assert link.ensure_open()
+    fd = os.open(device.path, os.O_RDWR | os.O_NOCTTY)
+    try:
+        attrs = termios.tcgetattr(fd)
+        attrs[0] &= ~termios.PARMRK
+        termios.tcsetattr(fd, termios.TCSANOW, attrs)
+    finally:
+        os.close(fd)
+    assert device.write(b'\x02\x11\xff\x00\x50\x50\xff\xff')
+    assert receive(link, 4) == b'\x02\x11\x50\xff' and link.line_errors == 1
+
+
+def test_without_parity_nothing_is_marked(device: PtyDevice, clock: ManualClock) -> None:
+    link = SerialLink(device.path, 115200, 'none', clock=clock)
+    assert link.ensure_open() and link.parity_check == PARITY_NONE
+    assert device.write(b'\xff\x00\x01')
+    assert receive(link, 3) == b'\xff\x00\x01' and link.line_errors == 0
+    link.close()
+
+
+@pytest.mark.parametrize(('raw', 'data', 'errors'), [
+    ([b'\x01\x02'], b'\x01\x02', 0),
+    ([b'\xff\xff'], b'\xff', 0),                        # a real 0xFF
+    ([b'\x01\xff\x00\x41\x02'], b'\x01\x02', 1),        # 0x41 arrived with a parity error
+    ([b'\xff\x00\x00'], b'', 1),                        # a break
+    ([b'\x01\xff', b'\xff\x02'], b'\x01\xff\x02', 0),   # escapes cut between two reads
+    ([b'\xff', b'\x00', b'\x41\x05'], b'\x05', 1),
+    ([b'\xff\x00\x41\xff\x00\x42\xff\xff'], b'\xff', 2),
+])
+def test_the_parity_mark_decoder(raw: list[bytes], data: bytes, errors: int) -> None:
+    decoder = ParityMarkDecoder()
+    assert b''.join(decoder.feed(chunk) for chunk in raw) == data
+    assert decoder.errors == errors
