@@ -17,10 +17,11 @@ from forklift_nav.core.parameters import CONTROLLER
 from forklift_nav.nav200.parameters import NAV200_DRIVER
 from forklift_nav.params.schema import Schema
 from forklift_nav.plc.parameters import PLC_BRIDGE
+from forklift_nav.ros.visualizer_parameters import VISUALIZER
 from forklift_nav.sim.parameters import PLANT_SIMULATOR
 
 SCHEMAS: dict[str, Schema] = {s.node: s for s in (CONTROLLER, NAV200_DRIVER, PLC_BRIDGE,
-                                                  PLANT_SIMULATOR)}
+                                                  PLANT_SIMULATOR, VISUALIZER)}
 ROOT = Path(__file__).resolve().parents[2]
 DOCS = ('README.md', 'docs/nav200_driver.md', 'docs/plc_bridge.md')
 _TABLE = re.compile(r'(<!-- parameters: (\w+) -->\n)(.*?)(<!-- end parameters -->)', re.S)

@@ -26,6 +26,7 @@ import xml.etree.ElementTree as ET
 from forklift_nav.core.parameters import CONTROLLER
 from forklift_nav.nav200.parameters import NAV200_DRIVER
 from forklift_nav.plc.parameters import PLC_BRIDGE
+from forklift_nav.ros.visualizer_parameters import VISUALIZER
 from forklift_nav.sim.parameters import PLANT_SIMULATOR
 
 POLICY_VERSION = '0.2.0'                 # sros2.policy.POLICY_VERSION
@@ -107,7 +108,11 @@ def truck_enclaves(namespace: str = '', goal_senders: Sequence[str] = DEFAULT_GO
         controller: Grants(publish=('drive_command', 'controller_status', 'odom'),
                            subscribe=('pose', 'goal_pose', 'drive_feedback'),
                            serve=('~/cancel', '~/accept_pose')),
-        NAV200_DRIVER.node: Grants(publish=('pose',), subscribe=('drive_feedback',)),
+        NAV200_DRIVER.node: Grants(publish=('pose', 'pose_with_covariance'),
+                                   subscribe=('drive_feedback',)),
+        # It only draws: nothing it publishes is read by the truck's nodes.
+        VISUALIZER.node: Grants(publish=('driven_path', 'markers', '/tf'),
+                                subscribe=('pose', 'odom', 'controller_status')),
         PLC_BRIDGE.node: Grants(publish=('drive_feedback',), subscribe=('drive_command',)),
         # Hardware mode: the truth and the cable services; direct mode also stands in for
         # the driver (pose) and the bridge (drive_command in, drive_feedback out) and runs

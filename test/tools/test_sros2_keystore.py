@@ -30,8 +30,8 @@ from forklift_nav.tools.sros2_policy import truck_enclaves
 
 NS = '/truck1'
 SENDERS = ('send_goal', 'bringup')
-NODES = ('configuration_controller', 'nav200_driver', 'plc_bridge', 'plant_simulator',
-         'bag_record', 'bag_play', *SENDERS)
+NODES = ('configuration_controller', 'nav200_driver', 'plc_bridge', 'forklift_visualizer',
+         'plant_simulator', 'bag_record', 'bag_play', *SENDERS)
 ENCLAVE_FILES = ('cert.pem', 'key.pem', 'governance.p7s', 'identity_ca.cert.pem',
                  'permissions_ca.cert.pem', 'permissions.xml', 'permissions.p7s')
 DATA = Path(__file__).resolve().parent / 'sros2_data'
@@ -208,7 +208,7 @@ def literal_names(source: str, method: str) -> set[str]:
     ('configuration_controller', 'nodes/configuration_controller.py'),
     ('nav200_driver', 'nodes/nav200_driver.py'), ('plc_bridge', 'nodes/plc_bridge.py'),
     ('plant_simulator', 'nodes/plant_simulator.py'), ('send_goal', 'tools/send_goal.py'),
-    ('bringup', 'tools/bringup.py'),
+    ('bringup', 'tools/truck_graph.py'), ('forklift_visualizer', 'nodes/forklift_visualizer.py'),
 ])
 def test_the_policy_grants_every_topic_a_node_creates(node, source):
     spec = {s.node: s for s in truck_enclaves(NS, SENDERS)}[node]
