@@ -16,6 +16,7 @@ setup(
         (os.path.join('share', package_name, 'config'), glob('config/*.yaml')),
         (os.path.join('share', package_name, 'config', 'drills'), glob('config/drills/*.yaml')),
         (os.path.join('share', package_name, 'launch'), glob('launch/*.launch.py')),
+        (os.path.join('share', package_name, 'rviz'), glob('rviz/*.rviz')),
     ],
     # ROS itself (rclpy, messages) comes from apt on the truck and from requirements.txt in a
     # venv; it is never a pip requirement of the package.
@@ -35,9 +36,10 @@ setup(
             'send_goal = forklift_nav.tools.send_goal:main',
             'plant_simulator = forklift_nav.nodes.plant_simulator:main',
             'bringup = forklift_nav.tools.bringup:main',
-            'bag_record = forklift_nav.nodes.bag_record:main',
-            'bag_play = forklift_nav.nodes.bag_play:main',
+            'bag_record = forklift_nav.nodes.bag_tools:bag_record',
+            'bag_play = forklift_nav.nodes.bag_tools:bag_play',
             'sros2_keystore = forklift_nav.tools.sros2_keystore:main',
+            'forklift_visualizer = forklift_nav.nodes.forklift_visualizer:main',
         ],
     },
 )

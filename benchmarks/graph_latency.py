@@ -34,7 +34,7 @@ from forklift_nav.params.params_file import default_params_file
 from forklift_nav.plc.emulator import PlcEmulator
 from forklift_nav.plc.protocol import CommandFrame
 from forklift_nav.sim.plant import Body, PlantParams
-from forklift_nav.tools.bringup import write_run_params
+from forklift_nav.tools.truck_graph import write_run_params
 
 BIN = Path(sys.executable).parent
 

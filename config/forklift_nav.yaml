@@ -23,7 +23,7 @@
 /**/configuration_controller:
   ros__parameters:
     law: robust               # robust (79)-(85) or nominal (51)-(55)
-    period: 0.1               # T [s], the NAV200 rate (Section 4)
+    period: 0.125             # T [s]: the NAV200 gives a fix per scan (8 Hz), polled at 10 Hz
     k_v1: 0.5                 # [1/s] Section 5.1
     k_v2: 5.0                 # [1/s]
     k_v3: 0.2                 # [m/s] robust term bound
@@ -64,14 +64,33 @@
     parity: even
     frame_id: map             # the reflector layer's frame
     rate: 10.0                # [Hz] position requests, the paper's outer-loop rate
-    timeout: 0.5              # [s] per reply
+    timeout: 0.5              # [s] per position reply
+    setup_timeout: 5.0        # [s] per setup reply (SA, PA/PN, PL): mode changes are slow
+    scan_period: 0.125        # [s] one new fix per scan-head revolution: 8 fixes/s at most
     min_quality: 50           # fixes below are not published
     mount_x: 0.0              # [m] scanner head from O_b, forward
     mount_y: 0.0              # [m] left
     mount_yaw: 0.0            # [rad] CCW
 
+/**/forklift_visualizer:
+  ros__parameters:
+    frame_id: map             # pose, driven_path and markers (rviz/forklift_nav.rviz's fixed frame)
+    footprint:                # the outline around O_b; the drive wheel is truck.wheelbase behind it
+      front: 0.3              # [m] ahead of O_b (the outline of docs' figures)
+      rear_overhang: 0.3      # [m] behind the drive wheel's axis: r_r 0.15 and a 0.15 bumper
+      width: 0.9              # [m]
+    path:
+      max_poses: 2000         # the oldest go: 100 m of path at the spacing below
+      min_spacing: 0.05       # [m] a pose joins the path this far from the last one ...
+      min_turn: 0.05          # [rad] ... or turned this far (turning in place, Fig. 10)
+    tf:                       # only where tf2_ros is installed (README "rviz2")
+      odom_tolerance: 0.1     # [s] odom sample used for map -> odom, at most this far from the pose
+      transform_tolerance: 0.2  # [s] map -> odom stamped ahead of its pose: past the next fix (0.1-0.125 s)
+
 /**/plant_simulator:
   ros__parameters:
+    noise_model: per-sample   # or bias: one constant offset per run, the paper's figures (docs/results.md)
+    nav200_scan_period: 0.125 # [s] a new fix per scan-head revolution, as the real NAV200
     plant:
       mass: 1500.0            # m [kg] (Section 5.1)
       inertia_body: 350.0     # I_b [kg m^2] about O_b

@@ -41,10 +41,8 @@ def load_params(params_file: Path | None = None,
     the node's schema (`core.parameters.CONTROLLER`), as the node would take it.
     """
     defaults = CONTROLLER.resolve()
-    try:
-        params = CONTROLLER.resolve(params_file) if params_file is not None else dict(defaults)
-    except (OSError, yaml.YAMLError, AttributeError) as exc:
-        raise ValueError(f'cannot read params file {params_file}: {exc}') from None
+    # A file that cannot be read is a ParamsFileError (a ValueError) naming it.
+    params = CONTROLLER.resolve(params_file) if params_file is not None else dict(defaults)
     for item in overrides:
         name, sep, text = item.partition(':=') if ':=' in item else item.partition('=')
         if not sep or not name:

@@ -48,8 +48,8 @@ JOINTS = (
 CONTROLLER = Schema('configuration_controller', (
     Param('law', 'robust', 'robust (79)-(85) or nominal (51)-(55)',
           choices=('robust', 'nominal')),
-    Param('period', 0.1, 'T, the pose period the gain condition is checked against', 's',
-          0.01, 1.0),
+    Param('period', 0.125, 'T, the NAV200 fix period (8 Hz scan head) the gain condition is '
+          'checked against', 's', 0.01, 1.0),
     Param('k_v1', 0.5, 'k_v1 of (44)', '1/s', 0.0, 10.0),
     Param('k_v2', 5.0, 'k_v2 of (45); 2 k_v1 < k_v2 < 1/T', '1/s', 0.0, 100.0),
     Param('k_v3', 0.2, 'bound of the robust term (74)-(75)', 'm/s', 0.0, 2.0),

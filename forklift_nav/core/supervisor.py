@@ -282,14 +282,19 @@ class Supervisor:
             self.pose_check.distrust()
 
     def on_tick(self, now: float) -> DriveCommand | None:
-        """Called periodically: a stop command while poses or feedback are stale, else None."""
+        """Called periodically: a stop command while any fault lasts, else None.
+
+        Stale poses and stale feedback are found here.
+        """
         timeout = self.config.pose_timeout
         if self._last_pose_time is None and self.controller.goal is None:
             return None                   # nothing heard yet and nothing to do: no fault
         if self._last_pose_time is None or self._stale(self._last_pose_time, now, timeout):
             self._raise(STALE_POSE, f'stale pose: none for more than {timeout:g} s')
         self._check_feedback(now)
-        if self.faults.keys() & {STALE_POSE, STALE_FEEDBACK, TRACKING, FOREIGN}:
+        if self.faults:
+            # Every fault, a disagreeing pose too: fixes may come slower than T (a frozen
+            # NAV200's repeats are not published), and the stop must not wait for them.
             return self._stop(now)
         return None
 

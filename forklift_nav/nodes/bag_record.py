@@ -30,6 +30,7 @@ import contextlib
 from datetime import datetime
 import math
 from pathlib import Path
+import shutil
 import sys
 import time
 
@@ -226,6 +227,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         return nodes[-1]
     try:
         run_node(make_node, ['bag_record', *ros_args], Recorder.finish)
+    except SystemExit:             # rcl refused the ROS arguments: no bag, not an empty one
+        with contextlib.suppress(BagError):
+            writer.close()
+        shutil.rmtree(output, ignore_errors=True)
+        raise
     finally:
         if not writer.closed:      # the node could not be made: still close the bag
             with contextlib.suppress(BagError):

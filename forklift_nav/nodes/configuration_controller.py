@@ -13,11 +13,13 @@ Topics (relative, so the node runs under a namespace):
 - `controller_status` (diagnostic_msgs/DiagnosticStatus): mode, rho, alpha, phi, v_d,
   delta_d and the errors to the goal, readable with a plain echo;
 - `odom` (nav_msgs/Odometry, frame `odom`, child `base_link` = O_b, REP-105): the wheel
-  odometry, at every feedback sample;
+  odometry, integrated at every feedback sample and published at most once per T (the
+  odometry goes on without poses; `odom` needs no more than the pose rate);
 - `/diagnostics` at 1 Hz and at once on a change of level; service `~/cancel`
   (std_srvs/Trigger) stops the truck; `~/accept_pose` (std_srvs/Trigger) takes the next fix as
   the truck's pose after an operator has checked it (a fault that the fixes and the wheels
   disagree is otherwise never cleared by a persistent offset).
+Goals accepted and refused are logged at most once a second each (`ros.log_throttle`).
 The stale-pose and stale-feedback checks run on the steady clock, so `use_sim_time` changes
 the stamps, never whether the checks run. Who publishes is read from the graph
 (`ros.publisher_check`): another publisher of `drive_command` stops the truck as a fault, and a
@@ -49,6 +51,7 @@ from forklift_nav.core.health import ERROR, HealthReport, OK, WARN
 from forklift_nav.core.parameters import CONTROLLER
 from forklift_nav.core.supervisor import Report, Supervisor, SupervisorConfig
 from forklift_nav.ros import diagnostics
+from forklift_nav.ros.log_throttle import LogThrottle
 from forklift_nav.ros.messages import (
     drive_command_message,
     odometry_message,
@@ -62,11 +65,15 @@ from forklift_nav.ros.publisher_check import (
     DISCOVERY_GRACE,
     foreign_publishers,
     graph_publishers,
+    Publisher,
     UNKNOWN_NAME,
 )
 
 LEVELS = {'ok': OK, 'warn': WARN, 'error': ERROR}
 LAST_WORDS_TIMEOUT = 0.5    # [s] for the readers to acknowledge the last zero command
+# [s] the graph and the timeouts without feedback: a timeout (0.25-0.3 s) is seen within this
+# of running out, within the 0.35 s the safety issue asks, whatever T is
+CHECK_PERIOD = 0.1
 
 
 class ConfigurationControllerNode(Node):
@@ -79,6 +86,7 @@ class ConfigurationControllerNode(Node):
         self._joints = DriveJoints.from_params(values)
         self._guard = ParameterGuard(self, CONTROLLER, values, self._check, self._apply)
         self._last_refusal = ''
+        self._accepted_log, self._refused_log = LogThrottle(), LogThrottle()
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
 
         self._command_pub = self.create_publisher(JointState, 'drive_command', 10)
@@ -88,17 +96,18 @@ class ConfigurationControllerNode(Node):
         self.create_subscription(PoseStamped, 'goal_pose', self._on_goal, QoSProfile(depth=10))
         self.create_subscription(JointState, 'drive_feedback', self._on_feedback,
                                  QoSProfile(depth=10))
-        self._commanders = CommanderCheck(
-            lambda: graph_publishers(self, self._command_pub.topic_name),
-            self._command_pub.topic_name, self.get_fully_qualified_name())
+        self._commanders = CommanderCheck(self._command_publishers,
+                                          self._command_pub.topic_name,
+                                          self.get_fully_qualified_name())
         self._goal_topic = self.resolve_topic_name('goal_pose')
         self._pending_goal: tuple[PoseStamped, float] | None = None
         self.create_service(Trigger, '~/cancel', self._on_cancel)
         self.create_service(Trigger, '~/accept_pose', self._on_accept_pose)
+        self._last_odom = -math.inf       # steady time of the last `odom` published
         # The timeouts are checked at every feedback sample (25 Hz) and, should everything go
-        # quiet, by one timer at T that also reads the graph: each wake-up of an rclpy node
-        # costs more than the checks themselves.
-        self.create_timer(self._params['period'], self._on_tick, clock=self._steady)
+        # quiet, by one timer that also reads the graph: each wake-up of an rclpy node costs
+        # more than the checks themselves.
+        self.create_timer(CHECK_PERIOD, self._on_tick, clock=self._steady)
         self._diagnostics = diagnostics.DiagnosticsPublisher(self, self._diagnostic_report)
         self.get_logger().info(
             f"{self._params['law']} law, k_v1={self._params['k_v1']}, "
@@ -127,6 +136,16 @@ class ConfigurationControllerNode(Node):
     def _now(self) -> float:
         """Steady seconds: what the timeouts are measured in."""
         return self._steady.now().nanoseconds * 1e-9
+
+    def _command_publishers(self) -> list[Publisher]:
+        """The publishers of drive_command; when there is one, it is this node's own.
+
+        Counting is five times cheaper than listing.
+        """
+        topic = self._command_pub.topic_name
+        if self.count_publishers(topic) == 1:
+            return [(self.get_name(), self.get_namespace(), ())]
+        return graph_publishers(self, topic)
 
     def _check_commanders(self) -> None:
         """Is this node the only publisher of drive_command? Else stop, as a fault."""
@@ -165,10 +184,11 @@ class ConfigurationControllerNode(Node):
         else:
             accepted, why = self.supervisor.on_goal(msg.header.frame_id, (p.x, p.y, p.z),
                                                     (q.x, q.y, q.z, q.w))
-        if accepted:
-            self.get_logger().info(why)
-        else:
-            self.get_logger().warning(why)
+        line = (self._accepted_log if accepted else self._refused_log)(why)
+        if line is not None and accepted:
+            self.get_logger().info(line)
+        elif line is not None:
+            self.get_logger().warning(line)
         self._last_refusal = '' if accepted else why
         self._publish_status()
 
@@ -205,8 +225,11 @@ class ConfigurationControllerNode(Node):
             self.get_logger().warning('drive_feedback refused: no finite wheel angle',
                                       throttle_duration_sec=5.0)
             return
-        self._odom_pub.publish(odometry_message(
-            sample, self.supervisor.controller.config.wheelbase, msg.header.stamp))
+        now = self._now()
+        if now - self._last_odom >= self._params['period']:
+            self._last_odom = now
+            self._odom_pub.publish(odometry_message(
+                sample, self.supervisor.controller.config.wheelbase, msg.header.stamp))
         self._check_timeouts()
 
     def _on_tick(self) -> None:

@@ -5,7 +5,10 @@ send its last words (a zero-speed command) over DDS; and an exception raised by 
 handler inside rclpy's C++ calls can come out as a RuntimeError instead of KeyboardInterrupt.
 So SIGINT and SIGTERM only set a flag here; the spin loop sees it within 0.1 s, the node says
 what it must while the context is still up, and then everything is torn down. A node that
-cannot start (a bad parameter) is reported in one fatal log line and exit code 1.
+cannot start (a bad parameter) is reported in one fatal log line and exit code 1. ROS arguments
+that rcl refuses (a params file that is missing or not YAML, a bad `__ns` or `__node` remap)
+end `init` with one line naming them and exit code 2, without rcl's own log lines or a
+traceback.
 
 `init` is rclpy.init with the transport this package's processes use: Fast DDS over UDP on
 the loopback and the network, not its shared-memory transport. With shared memory a publish
@@ -16,15 +19,21 @@ truck. Over UDP, none in 150 s. An explicit `FASTDDS_BUILTIN_TRANSPORTS` is resp
 """
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+import contextlib
 import os
+from pathlib import Path
+import re
 import signal
+import sys
+import tempfile
 import threading
 from typing import Any, TypeVar
 
 import rclpy
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
@@ -33,9 +42,57 @@ TRANSPORTS = 'UDPv4'     # Fast DDS's builtin transports for our processes (see 
 
 
 def init(args: list[str] | None = None, **options: Any) -> None:
-    """rclpy.init, with Fast DDS on `TRANSPORTS` unless the environment says otherwise."""
+    """rclpy.init, with Fast DDS on `TRANSPORTS` unless the environment says otherwise.
+
+    Arguments rcl refuses exit with code 2 and one line (`rcl_error_line`).
+    """
     os.environ.setdefault('FASTDDS_BUILTIN_TRANSPORTS', TRANSPORTS)
-    rclpy.init(args=args, **options)
+    refused = None
+    with _stderr_held() as held:
+        try:
+            rclpy.init(args=args, **options)
+        except rclpy_implementation.RCLError as exc:
+            held.discard = True          # rcl's own lines say the same, over several lines
+            refused = rcl_error_line(exc)
+    if refused is not None:
+        argv = sys.argv if args is None else args
+        prog = Path(argv[0]).name if argv else 'forklift_nav'
+        print(f'{prog}: error: {refused}', file=sys.stderr)
+        raise SystemExit(2)
+
+
+def rcl_error_line(exc: BaseException) -> str:
+    """The error of rcl as one line: without the source locations it adds, nor its prefix."""
+    text = re.sub(r',? at \S+:\d+', '', str(exc))
+    text = text.removeprefix('failed to initialize rcl: ')
+    return ' '.join(text.split())
+
+
+class _Held:
+    """Whether what was held is dropped."""
+
+    discard = False
+
+
+@contextlib.contextmanager
+def _stderr_held() -> Iterator[_Held]:
+    """Hold what is written to file descriptor 2 (rcl logs there); write it out after.
+
+    Unless `discard` was set: then it is dropped.
+    """
+    held = _Held()
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as buffer:
+        os.dup2(buffer.fileno(), 2)
+        try:
+            yield held
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            if not held.discard:
+                buffer.seek(0)
+                os.write(2, buffer.read())
 
 
 def stop_on_signals() -> threading.Event:
@@ -46,30 +103,46 @@ def stop_on_signals() -> threading.Event:
     return stop
 
 
+def make_executor() -> Executor:
+    """The EventsExecutor where this rclpy has it (Jazzy's 7.1.6 does), else the default one.
+
+    The default executor rebuilds its wait set in Python at every wake-up: 1 ms of CPU each
+    for the controller, which wakes 45 times a second (poses, drive_feedback at the PLC's
+    25 Hz, timers). The EventsExecutor dispatches from C++ and took the controller from 4.0-5.2
+    to 2.5-2.7 % of a core (README, benchmarks).
+    """
+    try:
+        from rclpy.experimental import EventsExecutor
+    except ImportError:
+        return SingleThreadedExecutor()
+    return EventsExecutor()
+
+
 def run_node(make_node: Callable[[], N], args: list[str] | None = None,
              last_words: Callable[[N], None] | None = None, name: str = 'forklift_nav') -> int:
     """Build a node, spin it until Ctrl-C, SIGTERM or shutdown, then call `last_words`.
 
-    Returns the process exit code: 0 after a clean stop, 1 if the node could not start.
+    Returns the process exit code: 0 after a clean stop, 1 if the node could not start. An
+    error raised while it runs is a bug: the last words are said and the error goes on.
     """
     init(args, signal_handler_options=SignalHandlerOptions.NO)
     stop = stop_on_signals()
-    node = None
     try:
         node = make_node()
-        executor = SingleThreadedExecutor()
+    except (ParameterException, ValueError) as exc:
+        rclpy.logging.get_logger(name).fatal(f'cannot start: {exc}')
+        rclpy.try_shutdown()
+        return 1
+    try:
+        executor = make_executor()
         executor.add_node(node)
         while not stop.is_set() and rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
     except ExternalShutdownException:
         pass
-    except (ParameterException, ValueError) as exc:
-        rclpy.logging.get_logger(name).fatal(f'cannot start: {exc}')
-        return 1
     finally:
-        if node is not None:
-            if last_words is not None:
-                last_words(node)
-            node.destroy_node()
+        if last_words is not None:
+            last_words(node)
+        node.destroy_node()
         rclpy.try_shutdown()
     return 0

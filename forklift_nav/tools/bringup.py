@@ -2,72 +2,68 @@
 
     bringup [--params-file F] [--namespace NS] [--real] [--start X Y THETA]
             [--goal X Y THETA [--timeout S] [--plot FILE.png]] [--record DIR]
+            [--log-dir DIR] [--startup-timeout S]
             [--drill FILE.yaml [--drill-report FILE.json]]
 
 By default it starts `plant_simulator` (hardware mode: NAV200 and PLC emulators on ptys),
 `nav200_driver` and `plc_bridge` on those ptys, and `configuration_controller`; with `--real`
-it leaves the simulator out and the driver and bridge open the ports of the params file. With
-`--record DIR` it also runs `bag_record` into a new bag `DIR/rosbag2_<date>-<time>`. With
-`--goal` it sends the goal once poses flow, waits for the controller to report it reached,
-prints the final error (from `sim/true_pose` when simulated), optionally draws the run, and
-stops; without it runs until Ctrl-C. Stopping is clean and in an order that leaves the truck
-commanded to zero: the controller first (it sends a zero-speed command), then the bridge (a
-last zero frame with enable off), then the recorder and the rest.
+it leaves the simulator out and the driver and bridge open the ports of the params file. Each
+run gets a new log directory `<log-dir>/<date>-<time>` and, with `--record DIR`, a bag
+`DIR/rosbag2_<date>-<time>` of the same name (so the newest sorts last) from `bag_record`.
+
+Every node must show it is up within `--startup-timeout` (its first message; the controller
+and the recorder subscribed to `goal_pose`, which is volatile, so that the bag holds the
+goal); one that is not is named on the console with the end of its log, and bringup stops
+(exit 1). With `--goal` it then sends the goal, prints the mode, the distance to go and the
+speed once a second, times from the goal, and on `reached` prints the final error (from
+`sim/true_pose` when simulated), optionally draws the run, and stops; without it runs until
+Ctrl-C. It stops the graph in an order that leaves the truck commanded to zero: the
+controller first (a zero-speed command), then the bridge (a last zero frame with enable off),
+then the recorder and the rest.
 
 With `--drill FILE.yaml` (simulated, with `--goal`) it injects the file's faults on time and
-prints their measured figures (`forklift_nav.tools.drill`, `drill_run`, `drill_figures`); a bad
-drill file is refused with one line and exit code 2 before any process starts.
+prints their measured figures (`forklift_nav.tools.drill`, `drill_run`, `drill_figures`). A bad
+command line (a drill file, a params file, a number that is not finite) is refused with one
+line and exit code 2 before any process starts.
 """
 from __future__ import annotations
 
 import argparse
 from collections.abc import Sequence
-import contextlib
-from datetime import datetime
 import math
 import os
 from pathlib import Path
-import signal
-import subprocess
 import sys
 import threading
 import time
+from typing import Any
 
-from diagnostic_msgs.msg import DiagnosticStatus
-from geometry_msgs.msg import PoseStamped
 import rclpy
 from rclpy.node import Node
-from rclpy.qos import qos_profile_sensor_data, QoSProfile
 from rclpy.signals import SignalHandlerOptions
-from sensor_msgs.msg import JointState
 import yaml
 
-from forklift_nav.core.drive_joints import DriveJoints, JointStateRefused
+from forklift_nav.core.drive_joints import DriveJoints
 from forklift_nav.core.geometry import wrap_angle
 from forklift_nav.core.parameters import CONTROLLER
+from forklift_nav.core.supervisor import Supervisor
+from forklift_nav.nav200.parameters import NAV200_DRIVER
 from forklift_nav.params.params_file import default_params_file
-from forklift_nav.ros.messages import planar_pose, read_drive_command, read_drive_feedback
+from forklift_nav.plc.parameters import PLC_BRIDGE
+from forklift_nav.ros.messages import planar_pose
 from forklift_nav.ros.node_main import init, stop_on_signals
-from forklift_nav.sim.scenario import ScenarioResult, Trace
+from forklift_nav.sim.parameters import PLANT_SIMULATOR
 from forklift_nav.tools.cli import OneLineParser
 from forklift_nav.tools.drill import Drill, DrillError, load_drill
 from forklift_nav.tools.drill_run import run_drill
 from forklift_nav.tools.send_goal import goal_message
+from forklift_nav.tools.truck_graph import Graph, new_run_dir, Observer, run_name, waiting_for
 
 # What a drill may kill or pause: the graph's nodes but the truck (plant_simulator) and the
 # recorder (a restart would need a new bag).
 DRILL_NODES = ('nav200_driver', 'plc_bridge', 'configuration_controller')
-DRILL_TRUE_POSE_RATE = 50.0   # [Hz] sim/true_odom in a drill: 0.1 s acceleration windows
-
-
-def executables_dir() -> Path:
-    """Where the package's executables are.
-
-    Beside this one (colcon's lib/forklift_nav, or the venv's bin), else beside the
-    interpreter.
-    """
-    beside = Path(sys.argv[0]).resolve().parent
-    return beside if (beside / 'plant_simulator').exists() else Path(sys.executable).parent
+SCHEMAS = (PLANT_SIMULATOR, NAV200_DRIVER, PLC_BRIDGE, CONTROLLER)
+PROGRESS_PERIOD = 1.0         # [s] between progress lines during the drive
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -79,16 +75,82 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--start', nargs=3, type=float, default=(3.0, 3.0, 0.0),
                         metavar=('X', 'Y', 'THETA'), help='simulated start pose')
     parser.add_argument('--goal', nargs=3, type=float, metavar=('X', 'Y', 'THETA'))
-    parser.add_argument('--timeout', type=float, default=90.0, help='[s] to reach the goal')
+    parser.add_argument('--timeout', type=float, default=90.0,
+                        help='[s] from the goal to reaching it')
     parser.add_argument('--plot', type=Path, help='draw the run (with --goal)')
     parser.add_argument('--record', type=Path, metavar='DIR',
                         help='record the run as a new bag DIR/rosbag2_<date>-<time>')
-    parser.add_argument('--log-dir', type=Path, default=Path('out/logs'))
+    parser.add_argument('--log-dir', type=Path, default=Path('out/logs'),
+                        help="each run's node logs go to a new DIR/<date>-<time>")
+    parser.add_argument('--startup-timeout', type=float, default=30.0, metavar='S',
+                        help='[s] for every node to come up')
     parser.add_argument('--drill', type=Path, metavar='FILE.yaml',
                         help='inject the faults of a drill file (simulated, with --goal)')
     parser.add_argument('--drill-report', type=Path, metavar='FILE.json',
                         help="write the drill's figures as JSON")
     return parser
+
+
+def check_numbers(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    """Poses finite, times positive; a refusal exits with one line and code 2."""
+    for option in ('start', 'goal'):
+        pose = getattr(args, option)
+        for name, value in zip(('X', 'Y', 'THETA'), pose or (), strict=False):
+            if not math.isfinite(value):
+                parser.error(f'--{option} {" ".join(f"{v:g}" for v in pose)}: {name} must be a '
+                             f'finite number, not {value:g}')
+    for option in ('timeout', 'startup_timeout'):
+        value = getattr(args, option)
+        if not (math.isfinite(value) and value > 0.0):
+            parser.error(f'--{option.replace("_", "-")} must be a positive number of '
+                         f'seconds, not {value:g}')
+
+
+def check_outputs(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    """`--plot` with `--goal` and a known image type; directories that can be directories."""
+    if args.plot is not None:
+        from forklift_nav.tools.plots import FORMATS
+        if args.goal is None:
+            parser.error('--plot needs --goal (it draws the drive to the goal)')
+        if args.plot.suffix.lower() not in FORMATS:
+            parser.error(f'--plot {args.plot}: the name must end in {", ".join(FORMATS)}')
+    for option in ('record', 'log_dir'):
+        path = getattr(args, option)
+        if path is not None and path.exists() and not path.is_dir():
+            parser.error(f'--{option.replace("_", "-")} {path}: exists and is not a directory')
+
+
+def check_params_file(parser: argparse.ArgumentParser,
+                      args: argparse.Namespace) -> dict[str, Any]:
+    """The controller's values from the params file, every node's checked; else exit 2.
+
+    The same checks as the nodes make when they start, so that a bad value is one line here
+    rather than a node that does not come up.
+    """
+    path = args.params_file
+    where = f'--params-file {path}' if path is not None else str(default_params_file())
+    if path is not None:
+        try:
+            data = yaml.safe_load(path.read_text())
+        except OSError as exc:
+            parser.error(f'{where}: cannot read it ({exc.strerror})')
+        except (yaml.YAMLError, UnicodeDecodeError) as exc:
+            mark = getattr(exc, 'problem_mark', None)
+            at = f' at line {mark.line + 1}' if mark is not None else ''
+            parser.error(f'{where}: not YAML ({getattr(exc, "problem", None) or exc}{at})')
+        if not isinstance(data, dict):
+            parser.error(f'{where}: not a ROS 2 params file (a mapping of node names to '
+                         'ros__parameters)')
+    try:
+        values = {s.node: s.resolve(path, args.namespace) for s in SCHEMAS}
+        controller = values[CONTROLLER.node]
+        Supervisor.from_params(controller)
+        DriveJoints.from_params(controller)
+    except (ValueError, TypeError, AttributeError) as exc:  # ParamError is a ValueError
+        # AttributeError, TypeError: a section that is not a mapping.
+        text = str(exc)
+        parser.error(text if str(path) in text else f'{where}: {text}')
+    return controller
 
 
 def check_drill(parser: argparse.ArgumentParser, args: argparse.Namespace) -> Drill | None:
@@ -111,285 +173,171 @@ def check_drill(parser: argparse.ArgumentParser, args: argparse.Namespace) -> Dr
     return drill
 
 
-def write_run_params(path: Path, namespace: str,
-                     per_node: dict[str, dict[str, object]]) -> Path:
-    """A params file that gives each node this run's values by its fully qualified name.
-
-    Such an entry beats every wildcard entry of the shipped file (`/**`, `/**/<node>`), which a
-    `-p name:=value` override would not (README, "Parameter files").
-    """
-    ns = namespace.rstrip('/')
-    path.write_text(yaml.safe_dump({f'{ns}/{node}': {'ros__parameters': values}
-                                    for node, values in per_node.items()}))
-    return path
-
-
-class Graph:
-    """The node processes of one truck; `stop()` ends them in a safe order."""
-
-    def __init__(self, args: argparse.Namespace) -> None:
-        self.args = args
-        ns = args.namespace.rstrip('/')
-        links = Path('/tmp/forklift_nav') / (ns.strip('/') or 'default')
-        nav200, plc = str(links / 'nav200'), str(links / 'plc')
-        args.log_dir.mkdir(parents=True, exist_ok=True)
-        self.links = (nav200, plc)
-        x, y, theta = args.start
-        simulated = {'plant_simulator': {'start': {'x': x, 'y': y, 'theta': theta},
-                                         'nav200_link': nav200, 'plc_link': plc},
-                     'nav200_driver': {'port': nav200}, 'plc_bridge': {'port': plc}}
-        if getattr(args, 'drill', None) is not None:
-            simulated['plant_simulator']['true_pose_rate'] = DRILL_TRUE_POSE_RATE
-        run_file = write_run_params(args.log_dir / 'bringup_params.yaml', ns,
-                                    {} if args.real else simulated)
-        ros = ['--ros-args', '--params-file', str(args.params_file or default_params_file()),
-               '--params-file', str(run_file)] + (['-r', f'__ns:={ns}'] if ns else [])
-        self.procs: list[tuple[str, subprocess.Popen]] = []
-        self.commands: dict[str, list[str]] = {}
-        if not args.real:
-            self._start('plant_simulator', ros)
-            self._wait_for_paths([nav200, plc])
-        for name in ('nav200_driver', 'plc_bridge', 'configuration_controller'):
-            self._start(name, ros)
-        if args.record is not None:
-            # A new bag per run, named as rosbag2 names them, so earlier runs are kept.
-            bag = args.record / datetime.now().strftime('rosbag2_%Y_%m_%d-%H_%M_%S')
-            args.record.mkdir(parents=True, exist_ok=True)
-            print(f'bringup: recording to {bag}', flush=True)
-            self._start('bag_record', ['-o', str(bag)] + (
-                ['--ros-args', '-r', f'__ns:={ns}'] if ns else []))
-
-    def _start(self, name: str, args: list[str], again: bool = False) -> None:
-        self.commands[name] = args
-        log = (self.args.log_dir / f'{name}.log').open('a' if again else 'w')
-        if again:
-            log.write('--- started again by bringup ---\n')
-            log.flush()
-        # A session of its own: Ctrl-C reaches bringup alone, which stops the graph in order.
-        self.procs.append((name, subprocess.Popen(
-            [str(executables_dir() / name), *args], stdout=log, stderr=subprocess.STDOUT,
-            start_new_session=True)))
-
-    def _wait_for_paths(self, paths: Sequence[str], timeout: float = 15.0) -> None:
-        deadline = time.monotonic() + timeout
-        while not all(Path(p).exists() for p in paths):
-            if time.monotonic() > deadline or self.dead():
-                raise RuntimeError(f'the simulator did not open {paths}; see {self.args.log_dir}')
-            time.sleep(0.05)
-
-    def process(self, name: str) -> subprocess.Popen:
-        """The (latest) process of a node."""
-        return [p for n, p in self.procs if n == name][-1]
-
-    def restart(self, name: str) -> None:
-        """Start a node again with the command line it had (after it was killed)."""
-        old = self.process(name)
-        if old.poll() is None:
-            old.kill()
-        old.wait()
-        self.procs = [(n, p) for n, p in self.procs if p is not old]
-        self._start(name, self.commands[name], again=True)
-
-    def dead(self) -> list[str]:
-        """Names of the processes that have exited."""
-        return [name for name, p in self.procs if p.poll() is not None]
-
-    def stop(self) -> None:
-        """Stop the nodes in a safe order: controller, bridge, recorder, driver, simulator."""
-        # The recorder goes after the controller and the bridge, so that their last zero
-        # command is in the bag.
-        order = ['configuration_controller', 'plc_bridge', 'bag_record', 'nav200_driver',
-                 'plant_simulator']
-        for name in order:
-            for proc_name, proc in self.procs:
-                if proc_name == name and proc.poll() is None:
-                    proc.send_signal(signal.SIGINT)
-                    try:
-                        proc.wait(timeout=10.0)
-                    except subprocess.TimeoutExpired:
-                        proc.kill()
-                        proc.wait()
-
-
-class Observer:
-    """Watches the graph's topics: poses, commands, feedback, the truth and the status."""
-
-    def __init__(self, node: Node, ns: str, joints: DriveJoints) -> None:
-        prefix = f'{ns.rstrip("/")}/' if ns else ''
-        self.node = node
-        self.joints = joints
-        self.trace = Trace()
-        self.status: DiagnosticStatus | None = None
-        self.modes_seen: set[str] = set()
-        self.pose: PoseStamped | None = None
-        self.true_pose: tuple[float, float, float] | None = None
-        self.feedback = (0.0, 0.0)
-        self.command = (0.0, 0.0)
-        self.t0 = time.monotonic()
-        node.create_subscription(PoseStamped, f'{prefix}pose', self._on_pose,
-                                 qos_profile_sensor_data)
-        node.create_subscription(PoseStamped, f'{prefix}sim/true_pose', self._on_true,
-                                 qos_profile_sensor_data)
-        node.create_subscription(JointState, f'{prefix}drive_command', self._on_command, 10)
-        node.create_subscription(JointState, f'{prefix}drive_feedback', self._on_feedback,
-                                 qos_profile_sensor_data)
-        node.create_subscription(DiagnosticStatus, f'{prefix}controller_status',
-                                 self._on_status, 10)
-        self.goal_pub = node.create_publisher(PoseStamped, f'{prefix}goal_pose',
-                                              QoSProfile(depth=10))
-
-    def _on_pose(self, msg: PoseStamped) -> None:
-        self.pose = msg
-        t = self.trace
-        t.t.append(time.monotonic() - self.t0)
-        t.measured.append(planar_pose(msg))
-        t.true_pose.append(self.true_pose or planar_pose(msg))
-        t.v_d.append(self.command[0])
-        t.delta_d.append(self.command[1])
-        t.v.append(self.feedback[0])
-        t.delta.append(self.feedback[1])
-        t.mode.append(self.status.message if self.status else '')
-        t.nav.append(None)
-
-    def _on_true(self, msg: PoseStamped) -> None:
-        self.true_pose = planar_pose(msg)
-
-    def _on_command(self, msg: JointState) -> None:
-        with contextlib.suppress(JointStateRefused):      # the bridge reports refusals
-            self.command = read_drive_command(self.joints, msg)
-
-    def _on_feedback(self, msg: JointState) -> None:
-        with contextlib.suppress(JointStateRefused):
-            state = read_drive_feedback(self.joints, msg)
-            self.feedback = (state.v, state.delta)
-
-    def _on_status(self, msg: DiagnosticStatus) -> None:
-        self.status = msg
-        self.modes_seen.add(self.values()['mode'])
-
-    def values(self) -> dict[str, str]:
-        """The key values of the last controller_status."""
-        return {kv.key: kv.value for kv in self.status.values} if self.status else {}
-
-
-def goal_listeners_ready(node: Node, observer: Observer, recording: object) -> bool:
-    """The controller and, when recording, the recorder have matched `goal_pose`.
-
-    The goal is volatile: one sent before the recorder subscribes is missing from the bag,
-    and its offline replay then differs from the run.
-    """
-    wanted = {'configuration_controller', *(['bag_record'] if recording else [])}
-    topic = observer.goal_pub.topic_name
-    names = {info.node_name for info in node.get_subscriptions_info_by_topic(topic)}
-    return wanted <= names and observer.goal_pub.get_subscription_count() >= len(wanted)
-
-
-def drive_to_goal(node: Node, graph: Graph, observer: Observer, args: argparse.Namespace,
-                  stop: threading.Event) -> int:
-    """Send the goal once poses flow and wait for the outcome.
-
-    Returns 0 once it is reached, 1 on a fault, refusal or timeout, 130 on Ctrl-C.
-    """
-    deadline = time.monotonic() + 30.0
-    while observer.pose is None or not goal_listeners_ready(node, observer, args.record):
+def wait_until_up(node: Node, graph: Graph, observer: Observer, args: argparse.Namespace,
+                  stop: threading.Event) -> int | None:
+    """Spin until every node is up: None; 1 (after saying which are not) or 130 on Ctrl-C."""
+    began = time.monotonic()
+    deadline = began + args.startup_timeout
+    while waiting := waiting_for(node, graph, observer):
         if stop.is_set():
             return 130
         if time.monotonic() > deadline or graph.dead():
-            print(f'bringup: no poses (exited: {graph.dead()}); logs in {args.log_dir}',
-                  file=sys.stderr)
+            for line in graph.not_up(waiting, args.startup_timeout):
+                print(f'bringup: {line}', file=sys.stderr)
             return 1
         rclpy.spin_once(node, timeout_sec=0.05)
+    print(f'bringup: {", ".join(graph.names())} up after {time.monotonic() - began:.1f} s',
+          flush=True)
+    return None
+
+
+def progress(observer: Observer, goal: Sequence[float]) -> str:
+    """One console line on the drive: time from the goal, mode, distance to go, speed."""
+    x, y, _ = planar_pose(observer.pose)
+    mode = observer.values().get('mode', '?')
+    return (f'bringup: {observer.now():5.1f} s  {mode:<16}  '
+            f'{math.hypot(goal[0] - x, goal[1] - y):6.2f} m to go  '
+            f'{observer.feedback[0]:+5.2f} m/s')
+
+
+def drive_to_goal(node: Node, graph: Graph, observer: Observer, args: argparse.Namespace,
+                  stop: threading.Event) -> tuple[int, str]:
+    """Send the goal and wait for the outcome, showing progress once a second.
+
+    Returns (exit code, outcome): 0 once it is reached, 1 on a fault, refusal or timeout, 130
+    on Ctrl-C.
+    """
     x, y, theta = args.goal
+    observer.start()
     observer.goal_pub.publish(goal_message(x, y, theta, 'map', node))
     print(f'bringup: goal ({x}, {y}, {theta}) sent', flush=True)
-    deadline = time.monotonic() + args.timeout
     accepted = False
-    while time.monotonic() < deadline:
+    shown = 0.0
+    while (t := observer.now()) < args.timeout:
         if stop.is_set():
-            return 130
+            return 130, f'interrupted after {t:.1f} s'
         rclpy.spin_once(node, timeout_sec=0.05)
         values = observer.values()
         accepted = accepted or int(values.get('goals_accepted', 0)) > 0
         if graph.dead():
-            print(f'bringup: {graph.dead()} exited; logs in {args.log_dir}', file=sys.stderr)
-            return 1
-        if not accepted:
-            continue
-        if values.get('mode') == 'reached':
+            print(f'bringup: {graph.dead()} exited; logs in {graph.log_dir}', file=sys.stderr)
+            return 1, f'{", ".join(graph.dead())} exited after {t:.1f} s'
+        if t >= shown + PROGRESS_PERIOD:
+            shown += PROGRESS_PERIOD
+            print(progress(observer, args.goal), flush=True)
+        if accepted and values.get('mode') == 'reached':
             return report(observer, args)
-    print(f'bringup: not reached within {args.timeout:g} s '
-          f'(last status: {observer.status.message if observer.status else None})',
+    last = observer.status.message if observer.status else None
+    print(f'bringup: not reached within {args.timeout:g} s (last status: {last})',
           file=sys.stderr)
-    return 1
+    return 1, f'not reached within {args.timeout:g} s ({last})'
 
 
-def report(observer: Observer, args: argparse.Namespace) -> int:
-    """Print the final errors (and draw the plot); the exit code of the run."""
-    gx, gy, gtheta = args.goal
+def final_errors(observer: Observer, goal: Sequence[float]) -> tuple[float, float]:
+    """(distance, |heading|) errors of the last true pose (else the measured one) [m], [rad]."""
+    x, y, theta = observer.true_pose or planar_pose(observer.pose)
+    return math.hypot(x - goal[0], y - goal[1]), abs(wrap_angle(goal[2] - theta))
+
+
+def report(observer: Observer, args: argparse.Namespace) -> tuple[int, str]:
+    """Print the final errors; (exit code, outcome) of a reached goal."""
     values = observer.values()
-    x, y, theta = observer.true_pose or planar_pose(observer.pose)
-    print(f"bringup: reached after {observer.trace.t[-1]:.1f} s; controller's error "
+    t = observer.now()
+    print(f"bringup: reached after {t:.1f} s; controller's error "
           f"{float(values['distance_error']):.4f} m, {float(values['heading_error']):.4f} rad")
+    xy, yaw = final_errors(observer, args.goal)
     if observer.true_pose is not None:
+        x, y, theta = observer.true_pose
         print(f'bringup: true final pose ({x:.4f}, {y:.4f}, {theta:.4f}): error '
-              f'{math.hypot(x - gx, y - gy):.4f} m, {abs(wrap_angle(gtheta - theta)):.4f} rad')
-    if args.plot is not None:
-        plot(observer, args, reached=True)
-    return 0
+              f'{xy:.4f} m, {yaw:.4f} rad')
+    return 0, f'reached after {t:.1f} s, error {xy:.4f} m, {yaw:.4f} rad'
 
 
-def plot(observer: Observer, args: argparse.Namespace, reached: bool) -> None:
-    """Draw the run into `args.plot`."""
-    from forklift_nav.tools.plots import plot_runs
+def plot(observer: Observer, args: argparse.Namespace, outcome: str) -> None:
+    """Draw the run into `args.plot`, titled with its start, goal and outcome."""
+    from forklift_nav.tools.plots import runs_figure, save
     gx, gy, gtheta = args.goal
-    x, y, theta = observer.true_pose or planar_pose(observer.pose)
+    sx, sy, stheta = args.start
+    start = 'real truck' if args.real else f'start ({sx:g}, {sy:g}, {stheta:g})'
     args.plot.parent.mkdir(parents=True, exist_ok=True)
-    result = ScenarioResult(
-        start=tuple(args.start), goal=tuple(args.goal), law='node graph',
-        final_pose=(x, y, theta), reached=reached, time_to_goal=observer.trace.t[-1],
-        path_length=math.nan, direction_switches=0, final_xy_error=math.hypot(x - gx, y - gy),
-        final_yaw_error=abs(wrap_angle(gtheta - theta)), trace=observer.trace)
-    plot_runs([result], args.plot, title='the node graph over DDS and serial links')
+    final = observer.true_pose or planar_pose(observer.pose)
+    save(runs_figure([('node graph', observer.trace, final)], tuple(args.goal),
+                     title=f'bringup: {start} to goal ({gx:g}, {gy:g}, {gtheta:g}): {outcome}'),
+         args.plot)
     print(f'bringup: plot written to {args.plot}')
+
+
+def check_args(argv: Sequence[str] | None) -> tuple[argparse.Namespace, Drill | None,
+                                                    dict[str, Any]]:
+    """The command line, checked before anything starts: (args, drill, controller values)."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    check_numbers(parser, args)
+    check_outputs(parser, args)
+    controller = check_params_file(parser, args)
+    return args, check_drill(parser, args), controller
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of `ros2 run forklift_nav bringup`."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    drill = check_drill(parser, args)
+    args, drill, controller = check_args(argv)
     if not args.real:       # a demo never reaches a real truck on the same network
         os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    name = run_name()
+    args.log_dir = new_run_dir(args.log_dir, name)
+    print(f'bringup: logs in {args.log_dir}', flush=True)
     init(signal_handler_options=SignalHandlerOptions.NO)
     stop = stop_on_signals()
     node = rclpy.create_node('bringup')
-    joints = DriveJoints.from_params(CONTROLLER.resolve(args.params_file))
-    observer = Observer(node, args.namespace, joints)
+    observer = Observer(node, args.namespace, DriveJoints.from_params(controller))
     graph = None
     try:
-        graph = Graph(args)
-        if args.goal is None:
-            while not graph.dead() and not stop.is_set():
-                rclpy.spin_once(node, timeout_sec=0.2)
-            if stop.is_set():
-                return 130
-            print(f'bringup: {graph.dead()} exited; logs in {args.log_dir}', file=sys.stderr)
-            return 1
-        if drill is not None:
-            code = run_drill(node, graph, observer, args, drill, stop, lambda: (
-                observer.pose is not None and goal_listeners_ready(node, observer, args.record)))
-            if args.plot is not None and observer.trace.t:
-                plot(observer, args, reached=observer.values().get('mode') == 'reached')
+        graph = Graph(args, name)
+        code = wait_until_up(node, graph, observer, args, stop)
+        if code is not None:
             return code
-        return drive_to_goal(node, graph, observer, args, stop)
+        if args.goal is None:
+            return run_until_stopped(node, graph, stop)
+        if drill is not None:
+            return drill_to_goal(node, graph, observer, args, drill, stop)
+        code, outcome = drive_to_goal(node, graph, observer, args, stop)
+        if args.plot is not None and observer.trace.t:
+            plot(observer, args, outcome)
+        return code
     except RuntimeError as exc:
-        print(f'bringup: {exc}', file=sys.stderr)
+        for line in str(exc).splitlines():
+            print(f'bringup: {line}', file=sys.stderr)
         return 1
     finally:
         if graph is not None:
             graph.stop()
         node.destroy_node()
         rclpy.try_shutdown()
+
+
+def run_until_stopped(node: Node, graph: Graph, stop: threading.Event) -> int:
+    """Without a goal: spin until Ctrl-C (130) or a node exits (1)."""
+    print('bringup: running; Ctrl-C stops the graph', flush=True)
+    while not graph.dead() and not stop.is_set():
+        rclpy.spin_once(node, timeout_sec=0.2)
+    if stop.is_set():
+        return 130
+    print(f'bringup: {graph.dead()} exited; logs in {graph.log_dir}', file=sys.stderr)
+    return 1
+
+
+def drill_to_goal(node: Node, graph: Graph, observer: Observer, args: argparse.Namespace,
+                  drill: Drill, stop: threading.Event) -> int:
+    """`run_drill` (which sends the goal); the plot of the run with `--plot`."""
+    observer.start()
+    code = run_drill(node, graph, observer, args, drill, stop,
+                     lambda: not waiting_for(node, graph, observer))
+    if args.plot is not None and observer.trace.t:
+        reached = observer.values().get('mode') == 'reached'
+        plot(observer, args, f'drill {args.drill.name}: '
+             f'{"reached" if reached else "not reached"} (exit {code})')
+    return code
+
 
 
 if __name__ == '__main__':

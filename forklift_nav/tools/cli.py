@@ -2,6 +2,10 @@
 from __future__ import annotations
 
 import argparse
+import math
+import sys
+
+ROSBAGS_INSTALL = "pip install 'rosbags>=0.11,<0.12'"
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -10,3 +14,35 @@ class OneLineParser(argparse.ArgumentParser):
     def error(self, message: str) -> None:
         """Exit with code 2 and one line naming the problem."""
         self.exit(2, f'{self.prog}: error: {message}\n')
+
+
+def finite(text: str) -> float:
+    """An argparse type: a finite number, else one line naming the text."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'not a number: {text}') from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f'not a finite number: {text}')
+    return value
+
+
+def positive(text: str) -> float:
+    """An argparse type: a finite number > 0."""
+    value = finite(text)
+    if value <= 0.0:
+        raise argparse.ArgumentTypeError(f'must be > 0: {text}')
+    return value
+
+
+def require_rosbags(prog: str) -> None:
+    """Exit with code 2 and one line if rosbags, which only the bag tools need, is missing.
+
+    The nodes run without it; on the truck it comes from pip (README "Install").
+    """
+    try:
+        import rosbags  # noqa: F401
+    except ImportError:
+        print(f'{prog}: error: the bag tools need the rosbags package, which is not '
+              f'installed: {ROSBAGS_INSTALL}', file=sys.stderr)
+        raise SystemExit(2) from None

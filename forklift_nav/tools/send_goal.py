@@ -26,19 +26,21 @@ from rclpy.qos import QoSProfile
 from forklift_nav.core.geometry import Pose2D
 from forklift_nav.ros.messages import pose_message
 from forklift_nav.ros.node_main import init
+from forklift_nav.tools.cli import finite, OneLineParser, positive
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The command line of `send_goal`."""
-    parser = argparse.ArgumentParser(prog='send_goal', description=__doc__.splitlines()[0])
-    parser.add_argument('x', type=float, nargs='?', help='[m]')
-    parser.add_argument('y', type=float, nargs='?', help='[m]')
-    parser.add_argument('theta', type=float, nargs='?', help='heading [rad, or deg]')
+    parser = OneLineParser(prog='send_goal', description=__doc__.splitlines()[0])
+    parser.add_argument('x', type=finite, nargs='?', help='[m]')
+    parser.add_argument('y', type=finite, nargs='?', help='[m]')
+    parser.add_argument('theta', type=finite, nargs='?', help='heading [rad, or deg]')
     parser.add_argument('--frame', default='map')
     parser.add_argument('--degrees', action='store_true', help='THETA is in degrees')
     parser.add_argument('--wait', action='store_true', help='wait until reached')
-    parser.add_argument('--timeout', type=float, default=120.0, help='[s] for --wait')
-    parser.add_argument('--fault-grace', type=float, default=5.0,
+    parser.add_argument('--timeout', type=positive, default=120.0,
+                        help='[s] for --wait, and at most 10 s for the controller to be seen')
+    parser.add_argument('--fault-grace', type=positive, default=5.0,
                         help='[s] a fault lasting this long ends --wait with exit code 1')
     parser.add_argument('--cancel', action='store_true', help='stop the truck instead')
     return parser
@@ -146,8 +148,6 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(mine)
     if not args.cancel and None in (args.x, args.y, args.theta):
         parser.error('give X Y THETA (or --cancel)')
-    if not all(math.isfinite(v) for v in (args.x or 0.0, args.y or 0.0, args.theta or 0.0)):
-        parser.error('X, Y and THETA must be finite numbers')
     init(['send_goal', *ros_args])
     node = rclpy.create_node('send_goal')
     try:

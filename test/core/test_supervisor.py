@@ -131,7 +131,7 @@ def test_an_empty_frame_cancels_the_goal_and_stops_the_truck() -> None:
     assert last.v > 0.0
     assert supervisor.on_goal('', (9.0, 9.0, 0.0), yaw_to_quaternion(0.0)) == (
         True, 'cancelled (empty frame_id)')
-    assert stops_under_control(last.v, stand(supervisor, START + 0.05, 0.5, 1.0))
+    assert stops_under_control(last.v, stand(supervisor, START + 0.05, 5 * T, 1.0))
     report = supervisor.report()
     assert report.goal is None and report.mode == 'idle'
     assert (supervisor.goals_accepted, supervisor.goals_refused) == (1, 0)
@@ -142,10 +142,10 @@ def test_cancel_stops_the_truck_under_control_and_forgets_the_goal() -> None:
     last = drive(supervisor, 8)[-1]
     assert last.v > 0.0
     supervisor.cancel()
-    assert pose(supervisor, START + 0.08, 0.8) == DriveCommand(max(last.v - STOP_STEP, 0.0),
-                                                               last.delta)
+    assert pose(supervisor, START + 0.08, 8 * T) == DriveCommand(
+        max(last.v - STOP_STEP, 0.0), last.delta)
     assert supervisor.report().goal is None and supervisor.report().mode == 'idle'
-    ticks = [supervisor.on_tick(0.8 + 2 * TIMEOUT + T * k) for k in range(10)]
+    ticks = [supervisor.on_tick(8 * T + 2 * TIMEOUT + T * k) for k in range(10)]
     assert stops_under_control(last.v - STOP_STEP, ticks)         # poses stopping still count
 
 
@@ -290,8 +290,8 @@ def test_a_frozen_fix_stops_the_truck_when_the_wheels_move() -> None:
     assert supervisor.fault.startswith('pose frozen') and frozen.v < last.v + 0.11
 
 
-@pytest.mark.parametrize('rate, fault', [(100.0, True), (25.0, True), (8.0, False),
-                                         (4.0, True)])
+@pytest.mark.parametrize('rate, fault', [(100.0, True), (25.0, True), (10.0, False),
+                                         (1.0 / T, False), (1.0 / (2.2 * T), True)])
 def test_fixes_at_a_rate_outside_half_to_twice_the_period_stop_the_truck(
         rate: float, fault: bool) -> None:
     supervisor = with_goal()
@@ -307,8 +307,9 @@ def test_accept_pose_takes_the_next_fix_as_the_truth() -> None:
     stand(supervisor, START + 1.0, 5 * T, 1.0, wheel_x=START + 0.04)
     assert supervisor.fault.startswith('pose disagrees')
     supervisor.accept_pose()
-    assert pose(supervisor, START + 1.0, 1.5 * 10 * T, wheel_x=START + 0.04).v is not None
-    assert supervisor.fault == '' and pose(supervisor, START + 1.0, 1.6,
+    after = 5 * T + 1.0                     # the next fix after standing
+    assert pose(supervisor, START + 1.0, after, wheel_x=START + 0.04).v is not None
+    assert supervisor.fault == '' and pose(supervisor, START + 1.0, after + T,
                                            wheel_x=START + 0.04).v >= 0.0
 
 
@@ -393,7 +394,9 @@ def test_a_drive_that_does_not_follow_stops_the_truck_until_it_stands() -> None:
             break
     assert supervisor.fault.startswith('drive tracking')
     assert k * T <= 0.5 + 2 * T
-    stopping = stand(supervisor, x, t + T * (k + 1), 1.0, wheel_x=x)
+    # As long as the stop takes: standing at zero clears the fault and the drive resumes.
+    stopping = stand(supervisor, x, t + T * (k + 1),
+                     math.ceil(commands[-1].v / STOP_STEP) * T, wheel_x=x)
     assert stops_under_control(commands[-1].v, stopping)
     feedback(supervisor, x, t + T * (k + 12), v=0.0)
     assert 'drive tracking' not in supervisor.faults      # stopped and standing: cleared

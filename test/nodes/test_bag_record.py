@@ -8,14 +8,17 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 import contextlib
+import os
 from pathlib import Path
+import re
 import signal
 import sqlite3
+import subprocess
 import time
 
 from bag_fixtures import NAMESPACE, read_bag, recorded_run, stamp_ns
 from geometry_msgs.msg import PoseStamped
-from process_harness import Processes, ros_args, run_main, run_tool
+from process_harness import Processes, ros_args, run_main, run_tool, tool
 import pytest
 from rclpy.duration import Duration
 from rclpy.qos import QoSProfile
@@ -113,7 +116,8 @@ def _on_disk(bag: Path, storage: str) -> int:
     """How many messages a killed recorder would leave, read beside the live writer."""
     try:
         if storage == 'mcap':
-            return len(_salvage_mcap(next(bag.glob('*.mcap')))[1])
+            return sum(isinstance(found, tuple)
+                       for found in _salvage_mcap(next(bag.glob('*.mcap'))))
         db = next(bag.glob('*.db3'))
         with contextlib.closing(sqlite3.connect(f'file:{db}?mode=ro', uri=True)) as conn:
             return conn.execute('SELECT count(*) FROM messages').fetchone()[0]
@@ -215,3 +219,53 @@ def test_bad_arguments_fail_in_one_line(tmp_path: Path, args: list[str], capsys)
     assert run_main(main, args) == 2
     err = capsys.readouterr().err
     assert err.count('\n') == 1 and 'error:' in err, err
+
+
+# --- --recover streams: memory does not grow with the bag --------------------------------
+
+def _killed_bag(path: Path, storage: str, messages: int, size: int = 4096) -> Path:
+    """A bag as a killed recorder leaves it: no metadata.yaml, the storage file cut short."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import get_typestore, Stores
+
+    plugin = StoragePlugin.MCAP if storage == 'mcap' else StoragePlugin.SQLITE3
+    payload = bytes(range(256)) * (size // 256)
+    with Writer(path, version=9, storage_plugin=plugin) as writer:
+        connection = writer.add_connection('/big', 'std_msgs/msg/String',
+                                           typestore=get_typestore(Stores.ROS2_JAZZY))
+        for k in range(messages):
+            writer.write(connection, 1_000_000 * (k + 1), payload)
+    (path / 'metadata.yaml').unlink()
+    if storage == 'mcap':      # the footer, the index and the end of the last chunk are lost
+        mcap = next(path.glob('*.mcap'))
+        with mcap.open('r+b') as f:
+            f.truncate(mcap.stat().st_size * 9 // 10)
+    return path
+
+
+def _recover_peak_rss(bag: Path) -> tuple[int, str]:
+    """Peak resident memory [bytes] of `bag_record --recover BAG`, and what it printed."""
+    with subprocess.Popen([tool('bag_record'), '--recover', str(bag)], stdout=subprocess.PIPE,
+                          stderr=subprocess.STDOUT, text=True) as proc:
+        out = proc.stdout.read()
+        _, status, usage = os.wait4(proc.pid, 0)
+        proc.returncode = os.waitstatus_to_exitcode(status)
+    assert proc.returncode == 0, out
+    return usage.ru_maxrss * 1024, out
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
+def test_recover_streams_a_big_bag(tmp_path: Path, storage: str) -> None:
+    small = _killed_bag(tmp_path / 'small', storage, 100)
+    big = _killed_bag(tmp_path / 'big', storage, 20_000)       # 80 MB of messages
+    stored = sum(f.stat().st_size for f in big.iterdir())
+    assert stored > 60e6
+    small_rss, _ = _recover_peak_rss(small)
+    big_rss, out = _recover_peak_rss(big)
+    recovered = int(re.search(r'\): (\d+) messages on', out).group(1))
+    assert recovered > 0.85 * 20_000 if storage == 'mcap' else recovered == 20_000
+    with Reader(big) as reader:
+        assert reader.message_count == recovered
+    # Reading the file whole, as before, took more than the file's size on top.
+    assert big_rss - small_rss < 0.25 * stored, (small_rss, big_rss, stored)

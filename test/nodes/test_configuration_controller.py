@@ -1,6 +1,6 @@
 """The real `configuration_controller` process through rclpy and DDS.
 
-A test node plays the truck on the x axis: the NAV200 driver (poses at 10 Hz), the PLC bridge
+A test node plays the truck on the x axis: the NAV200 driver (a pose every T), the PLC bridge
 (feedback at 20 Hz on the poses' time line: the drive follows the last command and the wheel
 rolls as far as the truck moves) and the user (goals, the services, parameter changes), and
 checks what the controller publishes.
@@ -33,6 +33,7 @@ from forklift_nav.ros.messages import drive_feedback_message
 pytestmark = pytest.mark.dds
 PARAMS = node_params('configuration_controller')
 R = PARAMS['truck.wheel_radius']
+T = PARAMS['period']
 RECOVERY_POSES = round(PARAMS['pose_check.recovery_time'] / PARAMS['period']) + 1
 
 
@@ -94,7 +95,7 @@ class Rig(RosTestNode):
 
     def pose_msg(self, pose: Pose2D, frame: str = 'map') -> PoseStamped:
         msg = PoseStamped()
-        self.stamp_ns += 100_000_000
+        self.stamp_ns += round(T * 1e9)
         msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(self.stamp_ns, 1_000_000_000)
         msg.header.frame_id = frame
         msg.pose.position.x, msg.pose.position.y = pose.x, pose.y
@@ -113,25 +114,25 @@ class Rig(RosTestNode):
         return self.spin_until(lambda: self.statuses and self.statuses[-1], 'a status')
 
     def answer(self, pose: Pose2D) -> JointState:
-        """Publish one pose; the command that answers it, 0.1 s later."""
+        """Publish one pose; the command that answers it, T later."""
         msg = self.pose_msg(pose)
         self.commands.clear()
         self.pose_pub.publish(msg)
         answer = self.spin_until(lambda: next(
             (c for c in self.commands if c.header.stamp == msg.header.stamp), None),
             'the command answering a pose')
-        self.spin_for(0.1 - 0.01)
+        self.spin_for(T - 0.01)
         return answer
 
     def drive(self, samples: int, offset: float = 0.0) -> list[JointState]:
-        """`samples` poses at 10 Hz, the truck moving as commanded; the answers.
+        """`samples` poses every T, the truck moving as commanded; the answers.
 
         The NAV200 reports the truck `offset` metres ahead of where it is.
         """
         answers = []
         for _ in range(samples):
             answers.append(self.answer(Pose2D(self.x + offset, 0.0, 0.0)))
-            self.x += v_delta(answers[-1])[0] * 0.1
+            self.x += v_delta(answers[-1])[0] * T
         return answers
 
     def start_driving(self) -> JointState:
@@ -185,10 +186,10 @@ def test_one_command_per_pose_as_the_core_computes_it(rig: Rig) -> None:
     poses = [Pose2D(-3.0 + 0.02 * k, 0.1, 0.05) for k in range(15)]
     for k, pose in enumerate(poses):
         rig.x = pose.x
-        offline.on_feedback(rig.wheels(), rig.stamp_ns, 0.1 * k)
+        offline.on_feedback(rig.wheels(), rig.stamp_ns, T * k)
         answer = rig.answer(pose)
         expected = offline.on_pose('map', pose.x, pose.y, yaw_to_quaternion(pose.theta),
-                                   0.1 * k)
+                                   T * k)
         assert v_delta(answer) == pytest.approx(tuple(expected), abs=1e-12)
     assert v_delta(answer)[0] > 0.2
     values = rig.status_values()
@@ -211,6 +212,33 @@ def test_a_refused_goal_leaves_the_truck_as_it_was(rig: Rig, frame, goal, quater
     after = rig.drive(1)[0]
     assert rig.status_values()['goal_x'] == '0' and rig.status_values()['mode'] == 'forward'
     assert v_delta(after)[0] > 0.5 and v_delta(before)[0] > 0.5       # driving on as before
+
+
+def test_a_flood_of_goals_writes_about_one_log_line_a_second(rig: Rig) -> None:
+    """1000 goals/s for 2 s, half of them refused: a few lines, and the goals counted.
+
+    The depth-10 queues drop most of the burst; hundreds still arrive.
+    """
+    rig.send_goal(Pose2D(0.0, 0.0, 0.0))
+    rig.spin_for(1.1)                               # past the throttle's period
+    before = rig.process.output().count('goal ')
+    goals = rig.status_values()
+    stamp_ns = rig.stamp_ns
+    for k in range(2000):
+        msg = rig.pose_msg(Pose2D(0.0, 0.001 * (k % 7), 0.0), 'map' if k % 2 else 'odom')
+        rig.stamp_ns = stamp_ns                     # goals do not move the poses' time line
+        rig.goal_pub.publish(msg)
+        if k % 50 == 0:
+            rig.spin_for(0.05)
+    rig.spin_for(0.5)
+    rig.send_goal(Pose2D(0.0, 0.0, 0.0))          # the last word, accepted
+    rig.spin_for(0.3)
+    lines = rig.process.output().count('goal ') - before
+    assert lines <= 8, rig.process.output()[-2000:]
+    now = rig.status_values()
+    assert (int(now['goals_accepted']) - int(goals['goals_accepted'])
+            + int(now['goals_refused']) - int(goals['goals_refused'])) >= 200
+    assert 'more in the last 1 s' in rig.process.output()
 
 
 def controlled_stop(start: float, commands: list[JointState]) -> bool:
@@ -268,11 +296,13 @@ def test_a_pose_off_the_wheels_stops_the_truck_until_it_is_back_or_accepted(rig:
     assert 'pose disagrees with the wheels' in rig.statuses[-1].message
     back = rig.drive(RECOVERY_POSES + 1)   # the offset has gone
     assert v_delta(back[-1])[0] > 0.0
-    rig.drive(2, offset=1.0)
+    assert v_delta(rig.drive(5, offset=1.0)[-1])[0] == 0.0    # stopped again, standing
     assert 'pose disagrees' in rig.statuses[-1].message
     rig.accept_pose()
     accepted = rig.drive(2, offset=1.0)                 # the operator's word
-    assert v_delta(accepted[-1])[0] > 0.0 and rig.statuses[-1].level == DiagnosticStatus.OK
+    # Trusted again: driving on, or holding if the accepted pose is already at the goal.
+    assert rig.statuses[-1].level == DiagnosticStatus.OK
+    assert rig.status_values()['mode'] in ('forward', 'holding') and len(accepted) == 2
 
 
 @pytest.fixture(scope='module')
@@ -348,7 +378,7 @@ def test_a_parameter_change_breaking_section_4_is_refused(rig: Rig) -> None:
     assert rig.spin_until(lambda: rig.params.services_are_ready(), 'the parameter services')
     (result,) = rig.result(rig.params.set_parameters([Parameter('k_v2', value=12.0)]),
                            'the parameter reply').results
-    assert not result.successful and 'k_v2 = 12 is not < 1/T = 10' in result.reason
+    assert not result.successful and 'k_v2 = 12 is not < 1/T = 8' in result.reason
     assert rig.result(rig.params.set_parameters([Parameter('k_v1', value=0.3)]),
                       'the parameter reply').results[0].successful
     got = rig.result(rig.params.get_parameters(['k_v1', 'k_v2']), 'the parameter values')

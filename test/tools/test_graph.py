@@ -134,6 +134,9 @@ def test_a_foreign_drive_command_publisher_does_not_move_the_idle_truck(truck: T
     pub = intruder.node.create_publisher(JointState, f'{truck.ns}/drive_command', 10)
     moved = 0.0
     try:
+        # A new participant may take a while to be matched on a loaded machine: from then on.
+        truck.tester.spin_until(lambda: pub.get_subscription_count() >= 1,
+                                'the intruder matched by the bridge')
         end = time.monotonic() + 3.0
         while time.monotonic() < end:
             pub.publish(drive_command_message(joints, 1.0, 0.0,

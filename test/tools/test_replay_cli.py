@@ -7,6 +7,7 @@ parameters fail in one line with exit code 2.
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 import shutil
 
@@ -15,7 +16,16 @@ from process_harness import run_tool
 import pytest
 
 from forklift_nav.bags.replay import load_params, replay, summary
-from forklift_nav.tools.replay_cli import main
+from forklift_nav.tools.replay_cli import main, newest_bag
+
+# Python code that makes `import rosbags` fail, as on a truck without it.
+BLOCK_ROSBAGS = '''import sys
+class _NoRosbags:
+    def find_spec(self, name, path=None, target=None):
+        if name.split('.')[0] == 'rosbags':
+            raise ImportError(f'No module named {name!r}')
+sys.meta_path.insert(0, _NoRosbags())
+'''
 
 FLOAT_PRECISION = 1e-12
 
@@ -118,15 +128,73 @@ def test_bad_bags_fail_in_one_line(tmp_path: Path, drive_bag, kind: str, capsys)
         assert 'sensor_msgs/msg/JointState' in err
 
 
-@pytest.mark.parametrize('args', [['-p', 'k_v9=1.0'], ['-p', 'k_v1=fast'], ['-p', 'k_v1'],
-                                  ['-p', 'k_v2=100.0'], ['--params-file', '/nonexistent.yaml'],
-                                  ['--no-such-option']])
-def test_bad_parameters_fail_in_one_line(drive_bag, args: list[str], capsys) -> None:
+@pytest.mark.parametrize('args, words', [
+    (['-p', 'k_v9=1.0'], "no parameter 'k_v9'"), (['-p', 'k_v1=fast'], 'k_v1 must be a float'),
+    (['-p', 'k_v1'], "-p wants NAME=VALUE, not 'k_v1'"), (['-p', 'k_v2=100.0'], 'k_v2'),
+    (['-p', 'k_v2=[unclosed'], "-p k_v2: '[unclosed' is not a value"),
+    (['-p', 'k_v2=.nan'], 'k_v2 must be finite'),
+    (['--params-file', '/nonexistent.yaml'], 'params file /nonexistent.yaml: no such file'),
+    (['--no-such-option'], 'unrecognized arguments'),
+    (['--last', '/nonexistent'], 'give BAG or --last DIR')])
+def test_bad_parameters_fail_in_one_line(drive_bag, args: list[str], words: str,
+                                         capsys) -> None:
     with pytest.raises(SystemExit) as exit_info:
         main([str(drive_bag.bag), *args])
     assert exit_info.value.code == 2
     err = capsys.readouterr().err
-    assert err.count('\n') == 1 and 'error:' in err, err
+    assert err.count('\n') == 1 and words in err, err
+
+
+def test_a_broken_params_file_fails_in_one_line(drive_bag, tmp_path: Path) -> None:
+    broken = tmp_path / 'broken.yaml'
+    broken.write_text('/**/configuration_controller:\n  ros__parameters: [1, 2\n')
+    done = run_tool('-m', 'forklift_nav.replay', str(drive_bag.bag), '--params-file', str(broken))
+    assert done.returncode == 2 and f'params file {broken}: not YAML' in done.stderr
+    assert done.stderr.count('\n') == 1, done.stderr
+
+
+def test_a_partial_params_file_keeps_the_shipped_rest(tmp_path: Path) -> None:
+    gains = tmp_path / 'gains.yaml'
+    gains.write_text('/**:\n  ros__parameters:\n    k_v1: 0.4\n')
+    params, changed = load_params(gains)
+    assert changed == {'k_v1': 0.4} and params['k_v2'] == 5.0
+
+
+# --- --last DIR: the newest bag of a folder that bringup --record fills -------------------
+
+def test_last_replays_the_newest_bag(drive_bag, tmp_path: Path) -> None:
+    bags = tmp_path / 'bags'
+    bags.mkdir()
+    (bags / 'notes.txt').write_text('not a bag')
+    (bags / 'empty').mkdir()
+    old = bags / 'rosbag2_2026_01_01-10_00_00'
+    write_drive_bag(old, namespace='/old_truck', seconds=1.0)
+    new = bags / 'rosbag2_2026_01_01-09_00_00'     # named earlier, written later
+    shutil.copytree(drive_bag.bag, new)
+    for path in old.iterdir():
+        os.utime(path, (1_000_000_000, 1_000_000_000))
+    assert newest_bag(bags) == new
+    report = _report('--last', str(bags))
+    assert report['namespace'] == NAMESPACE and report['matched'] == len(drive_bag.commands)
+
+
+@pytest.mark.parametrize('make, words', [(False, 'no such directory'), (True, 'no bag in it')])
+def test_last_without_a_bag_fails_in_one_line(tmp_path: Path, make: bool, words: str,
+                                              capsys) -> None:
+    folder = tmp_path / 'bags'
+    if make:
+        folder.mkdir()
+    with pytest.raises(SystemExit) as exit_info:
+        main(['--last', str(folder)])
+    err = capsys.readouterr().err
+    assert exit_info.value.code == 2 and err.count('\n') == 1 and words in err, err
+
+
+def test_without_rosbags_replay_says_how_to_install_it(drive_bag) -> None:
+    done = run_tool('-c', BLOCK_ROSBAGS + 'from forklift_nav.tools.replay_cli import main\n'
+                    f'raise SystemExit(main([{str(drive_bag.bag)!r}]))')
+    assert done.returncode == 2, done.stderr
+    assert done.stderr.count('\n') == 1 and "pip install 'rosbags" in done.stderr, done.stderr
 
 
 def test_a_damaged_bag_as_a_real_process(tmp_path: Path, drive_bag) -> None:
