@@ -5,7 +5,7 @@
 
 - controller time per step: `ConfigurationController.step` on a noisy drive (target <= 50 us);
 - supervision overhead: the same drive through `Supervisor` (the pose check against the wheel
-  odometry, fed 2.5 feedback samples per pose as the PLC sends them) against the bare
+  odometry, fed the feedback samples of each pose as the PLC sends them) against the bare
   controller, in % of the controller's time per step (target <= 20 %, the safety issue);
 - simulator speed: one 60 s scenario, closed loop, as a real-time factor (target >= 200x);
 - Monte Carlo throughput: 500 trucks in one batch, simulated truck-seconds per wall second
@@ -25,7 +25,7 @@ from forklift_nav.core.parameters import CONTROLLER
 from forklift_nav.core.supervisor import Supervisor, SupervisorConfig
 from forklift_nav.sim.montecarlo import random_cases, run_batch
 from forklift_nav.sim.plant import PlantParams, Truck
-from forklift_nav.sim.scenario import make_controller, run_scenario
+from forklift_nav.sim.scenario import make_controller, run_scenario, sample_steps
 
 Drive = list[tuple[Pose2D, list[DriveState]]]
 
@@ -37,15 +37,19 @@ def recorded_drive() -> Drive:
     drive: Drive = []
     controller = make_controller('robust')
     controller.set_goal(Pose2D(0.0, 0.0, 0.0))
+    period, rate = controller.config.gains.period, plant.inner_rate
+    k = 0
     while controller.mode is not Mode.REACHED:
         pose = Pose2D(*truck.measure())
         v, delta = controller.step(pose).command
         samples = []
-        for j in range(1, 11):
+        inner = sample_steps(k, period, rate)
+        for j in range(1, inner + 1):
             truck.step(v, delta)
-            if j % 4 == 0 or j == 10:       # 25 Hz, about 2.5 samples per pose
+            if j % 4 == 0 or j == inner:    # 25 Hz, about 3 samples per pose
                 samples.append(truck.actuators.drive_state())
         drive.append((pose, samples))
+        k += 1
     return drive
 
 
@@ -66,7 +70,9 @@ def supervised_step_us(drive: Drive, repeats: int = 5) -> tuple[float, int]:
     """As `controller_step_us`, through the node's Supervisor with feedback; and its faults."""
     times, faults = [], 0
     quaternions = [yaw_to_quaternion(pose.theta) for pose, _ in drive]
-    config = SupervisorConfig.from_params(CONTROLLER.resolve())
+    params = CONTROLLER.resolve()
+    config = SupervisorConfig.from_params(params)
+    period = params['period']
     for _ in range(repeats):
         supervisor = Supervisor(make_controller('robust'), config)
         supervisor.on_feedback(drive[0][1][0], 0, 0.0)
@@ -74,9 +80,10 @@ def supervised_step_us(drive: Drive, repeats: int = 5) -> tuple[float, int]:
         t0 = time.perf_counter()
         for k, ((pose, samples), q) in enumerate(zip(drive, quaternions, strict=True)):
             for j, state in enumerate(samples):
-                t = k * 0.1 + 0.04 * j
+                t = k * period + 0.04 * j
                 supervisor.on_feedback(state, round(t * 1e9), t)
-            supervisor.on_pose('map', pose.x, pose.y, q, k * 0.1 + 0.1, round(k * 1e8 + 1e8))
+            t = (k + 1) * period
+            supervisor.on_pose('map', pose.x, pose.y, q, t, round(t * 1e9))
         times.append((time.perf_counter() - t0) / len(drive) * 1e6)
         faults = supervisor.faults_seen
     return statistics.median(times), faults

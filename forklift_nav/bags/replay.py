@@ -1,15 +1,15 @@
 """Offline replay: a bag's poses and goals through the controller library, at CPU speed.
 
 Feeds the bag's `pose`, `drive_feedback` and `goal_pose` through `Supervisor` exactly as the
-`configuration_controller` node does (bag time as the arrival time, `on_tick` every period and
-after every feedback sample), so with the recorded parameters it computes what the node
-computed. It compares the commands
-with the recorded `drive_command`, matched by stamp (a command carries the stamp of the pose
-it answers; the node's stop commands from its timer answer no pose and are only counted),
-and reports the poses, the matched commands, the largest and RMS differences of v_d and
-delta_d, and when each goal arrived and was reached (computed, and as the recorded
-`controller_status` said). Other parameters than the shipped ones show what another gain
-set would have commanded on the same drive. The command line is `forklift_nav.tools.replay_cli`.
+`configuration_controller` node does (bag time as the arrival time, `on_tick` every
+`CHECK_PERIOD` and after every feedback sample), so with the recorded parameters it computes
+what the node computed. It compares the commands with the recorded `drive_command`, matched
+by stamp (a command carries the stamp of the pose it answers; the node's fault stops between
+poses answer none and are only counted), and reports the poses, the matched commands, the
+largest and RMS differences of v_d and delta_d, and when each goal arrived and was reached
+(computed, and as the recorded `controller_status` said). Other parameters than the shipped
+ones show what another gain set would have commanded on the same drive. The command line is
+`forklift_nav.tools.replay_cli`.
 """
 from __future__ import annotations
 
@@ -26,7 +26,7 @@ from forklift_nav.bags.reader import BagError, find_topic, open_bag, read_messag
 from forklift_nav.core.drive_joints import DriveJoints, JointStateRefused
 from forklift_nav.core.geometry import quaternion_to_yaw
 from forklift_nav.core.parameters import CONTROLLER
-from forklift_nav.core.supervisor import Supervisor
+from forklift_nav.core.supervisor import CHECK_PERIOD, Supervisor
 
 STATUS = 'diagnostic_msgs/msg/DiagnosticStatus'
 NAN = math.nan
@@ -102,7 +102,7 @@ class ReplayResult:
     recorded_t: dict[int, float] = field(default_factory=dict)  # stamp: bag time [s]
     goals: list[Goal] = field(default_factory=list)
     poses_refused: int = 0
-    tick_stops: int = 0          # stop commands of the stale-pose timer
+    tick_stops: int = 0          # fault-stop commands between poses (timer, feedback samples)
 
     def compare(self) -> Comparison:
         """Max and RMS differences over the commands matched by stamp."""
@@ -137,7 +137,7 @@ class _Replayer:
 
     def __init__(self, params: Mapping[str, Any], result: ReplayResult, start_ns: int) -> None:
         self.sup = Supervisor.from_params(params)
-        self.tick = float(params['period'])     # the node's timer
+        self.tick = CHECK_PERIOD                # the node's timer
         self.joints = DriveJoints.from_params(params)
         self.result = result
         self.start = start_ns * 1e-9
@@ -272,7 +272,7 @@ def summary(result: ReplayResult) -> str:
     changed = ', '.join(f'{k}={v}' for k, v in result.changed_params.items()) or 'as shipped'
     lines = [f'replay of {result.bag} (namespace {result.namespace}), parameters {changed}',
              f"  poses              {data['poses']} ({data['poses_refused']} refused, "
-             f"{data['tick_stops']} stale-pose stops), goals {len(result.goals)} "
+             f"{data['tick_stops']} fault stops between poses), goals {len(result.goals)} "
              f'({sum(g.accepted for g in result.goals)} accepted)',
              f"  commands           {data['commands_computed']} computed, "
              f"{data['commands_recorded']} recorded, {data['matched']} matched by stamp "

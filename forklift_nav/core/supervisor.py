@@ -41,6 +41,10 @@ KINDS = (STALE_POSE, STALE_FEEDBACK, POSE_CHECK, TRACKING, FOREIGN)
 # e-stop, a drive fault). The fault holds until the stop has brought the command to 0 and the
 # truck stands (STANDING), so that the PLC sees the zero command it needs to re-arm.
 TRACKING_BAND, TRACKING_TIME, STANDING = 0.4, 0.5, 0.05    # [m/s], [s], [m/s]
+# [s] `on_tick` at least this often (the node's timer; also at every feedback sample): a
+# timeout (0.25-0.3 s) is seen within it of running out, inside the 0.35 s the safety issue
+# asks, whatever T is.
+CHECK_PERIOD = 0.1
 
 
 @dataclass(frozen=True)

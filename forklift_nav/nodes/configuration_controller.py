@@ -49,7 +49,7 @@ from forklift_nav.core.controller import ControllerConfig
 from forklift_nav.core.drive_joints import DriveJoints, JointStateRefused
 from forklift_nav.core.health import ERROR, HealthReport, OK, WARN
 from forklift_nav.core.parameters import CONTROLLER
-from forklift_nav.core.supervisor import Report, Supervisor, SupervisorConfig
+from forklift_nav.core.supervisor import CHECK_PERIOD, Report, Supervisor, SupervisorConfig
 from forklift_nav.ros import diagnostics
 from forklift_nav.ros.log_throttle import LogThrottle
 from forklift_nav.ros.messages import (
@@ -71,9 +71,6 @@ from forklift_nav.ros.publisher_check import (
 
 LEVELS = {'ok': OK, 'warn': WARN, 'error': ERROR}
 LAST_WORDS_TIMEOUT = 0.5    # [s] for the readers to acknowledge the last zero command
-# [s] the graph and the timeouts without feedback: a timeout (0.25-0.3 s) is seen within this
-# of running out, within the 0.35 s the safety issue asks, whatever T is
-CHECK_PERIOD = 0.1
 
 
 class ConfigurationControllerNode(Node):

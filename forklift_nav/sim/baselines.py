@@ -75,8 +75,8 @@ class _UnicycleBaseline:
     def _on_goal(self) -> None:
         """Hook for per-goal state."""
 
-    def step(self, pose: Pose2D) -> ControllerStatus:
-        """One sample, like `ConfigurationController.step`."""
+    def step(self, pose: Pose2D, dt: float | None = None) -> ControllerStatus:
+        """One sample, like `ConfigurationController.step` (the limits over dt, at most T)."""
         if self.goal is None or self.mode in (Mode.IDLE, Mode.REACHED):
             self.command = DriveCommand(0.0, self.command.delta)
             return ControllerStatus(self.mode, self.command, None, self.direction)
@@ -85,8 +85,9 @@ class _UnicycleBaseline:
         if self.mode is Mode.REACHED:
             self.command = DriveCommand(0.0, self.command.delta)
         else:
+            period = self.config.gains.period
             self.command = limit_command(wanted, self.command, self.config.limits,
-                                         self.config.gains.period)
+                                         period if dt is None else min(max(dt, 0.0), period))
         return ControllerStatus(self.mode, self.command, nav, self.direction)
 
     def _law(self, nav: NavigationVariables) -> DriveCommand:

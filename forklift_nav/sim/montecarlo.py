@@ -25,7 +25,7 @@ from forklift_nav.core.geometry import Pose2D, yaw_to_quaternion
 from forklift_nav.core.parameters import CONTROLLER
 from forklift_nav.core.supervisor import Supervisor, SupervisorConfig
 from forklift_nav.sim.plant import PlantParams, Truck
-from forklift_nav.sim.scenario import make_controller, SWITCH_DEADBAND
+from forklift_nav.sim.scenario import make_controller, sample_steps, sample_time, SWITCH_DEADBAND
 
 FEEDBACK_PERIOD = 0.04   # [s] the PLC's feedback frames (docs/plc-protocol.md, PLC-5)
 
@@ -74,8 +74,7 @@ def run_batch(cases: Sequence[Case], *, law: str = 'robust', duration: float = 6
     first = make_controller(law, **overrides)
     xy_tolerance, yaw_tolerance = first.config.xy_tolerance, first.config.yaw_tolerance
     controllers = [first] + [type(first)(first.config) for _ in cases[1:]]
-    period = controllers[0].config.gains.period
-    inner = round(period * plant.inner_rate)
+    period, rate = controllers[0].config.gains.period, plant.inner_rate
     feedback_every = round(FEEDBACK_PERIOD * plant.inner_rate)
     supervisors = ([Supervisor(c, SupervisorConfig.from_params(CONTROLLER.resolve()))
                     for c in controllers] if supervised else [])
@@ -97,32 +96,36 @@ def run_batch(cases: Sequence[Case], *, law: str = 'robust', duration: float = 6
     entered = np.full(n, np.nan)
     reached_at = np.full(n, np.nan)
     steps = round(duration / period)
+    dt = None                            # since the last sample, as `run_scenario` takes it
     for k in range(steps):
+        t_k = sample_time(k, period, rate)
         xs, ys, thetas = truck.measure()
         for i, controller in enumerate(controllers):
             if supervised:
                 v_d[i], delta_d[i] = supervisors[i].on_pose(
-                    'map', xs[i], ys[i], yaw_to_quaternion(thetas[i]), k * period,
-                    round(k * period * 1e9))
+                    'map', xs[i], ys[i], yaw_to_quaternion(thetas[i]), t_k, round(t_k * 1e9))
             elif controller.mode is not Mode.REACHED:   # a reached goal holds its command
-                v_d[i], delta_d[i] = controller.step(Pose2D(xs[i], ys[i], thetas[i])).command
+                v_d[i], delta_d[i] = controller.step(Pose2D(xs[i], ys[i], thetas[i]),
+                                                     dt).command
             if controller.mode is Mode.REACHED and math.isnan(reached_at[i]):
-                reached_at[i] = round(k * period, 9)     # as `run_scenario` gives it
+                reached_at[i] = round(t_k, 9)     # as `run_scenario` gives it
         forward = v_d * np.cos(delta_d)
         sign = np.where(np.abs(forward) < SWITCH_DEADBAND, 0.0, np.sign(forward))
         switches += (sign != 0) & (last_sign != 0) & (sign != last_sign)
         last_sign = np.where(sign != 0, sign, last_sign)
+        inner = sample_steps(k, period, rate)
+        dt = inner / rate
         for j in range(1, inner + 1):
             x0, y0 = truck.body.x, truck.body.y
             truck.step(v_d, delta_d)
             path += np.hypot(truck.body.x - x0, truck.body.y - y0)
             if supervised and j % feedback_every == 0:
-                t = k * period + j / plant.inner_rate
+                t = t_k + j / rate
                 for i, supervisor in enumerate(supervisors):
                     _feed(supervisor, truck, i, round(t * 1e9), t)
         xy_error, yaw_error = _errors(truck, goals)
         inside = (xy_error <= xy_tolerance) & (yaw_error <= yaw_tolerance)
-        now = round((k + 1) * period, 9)              # as `run_scenario` gives it
+        now = round(sample_time(k + 1, period, rate), 9)   # as `run_scenario` gives it
         entered = np.where(inside, np.where(np.isnan(entered), now, entered), np.nan)
     xy_error, yaw_error = _errors(truck, goals)
     faults = np.array([s.faults_seen for s in supervisors] if supervised else np.zeros(n),

@@ -102,6 +102,21 @@ def make_controller(law: str, params_file: Path | str | None = None,
     return ConfigurationController(config)
 
 
+def sample_steps(k: int, period: float, inner_rate: float) -> int:
+    """PLC cycles from outer sample k to sample k + 1.
+
+    T need not be a whole number of cycles (0.125 s at 100 Hz is 12.5): sample k falls on the
+    cycle nearest k T, so the samples are 12 and 13 cycles apart and the simulated time keeps
+    up with k T instead of losing 5 ms a sample.
+    """
+    return round((k + 1) * period * inner_rate) - round(k * period * inner_rate)
+
+
+def sample_time(k: int, period: float, inner_rate: float) -> float:
+    """The simulated time of outer sample k [s]: on the PLC cycle nearest k T."""
+    return round(k * period * inner_rate) / inner_rate
+
+
 def run_scenario(start: Sequence[float], goal: Sequence[float], *, duration: float = 60.0,
                  law: str = 'robust', noise: bool = True, noise_model: str = 'per-sample',
                  slip: bool = True, seed: int = 0, record: bool = False,
@@ -115,23 +130,23 @@ def run_scenario(start: Sequence[float], goal: Sequence[float], *, duration: flo
     plant = plant or PlantParams.from_config(params_file)
     controller = make_controller(law, params_file, **overrides)
     cfg = controller.config
-    period = cfg.gains.period
-    inner = round(period * plant.inner_rate)
+    period, rate = cfg.gains.period, plant.inner_rate
     truck = Truck(plant, tuple(float(a) for a in start), slip=slip, noise=noise,
                   noise_model=noise_model, seed=seed)
     goal_pose = Pose2D(*(float(a) for a in goal))
     controller.set_goal(goal_pose)
     trace = Trace() if record else None
     time_to_reached = time_to_within = None
-    mode_steps: dict[str, int] = {}
+    mode_times: dict[str, float] = {}
     path_length = 0.0
     switches, last_sign = 0, 0
+    dt = None                            # since the last sample: none before the first
     for k in range(round(duration / period)):
+        t = sample_time(k, period, rate)
         measured = Pose2D(*truck.measure())
-        status = controller.step(measured)
+        status = controller.step(measured, dt)
         if status.mode is Mode.REACHED and time_to_reached is None:
-            time_to_reached = round(k * period, 9)
-        mode_steps[status.mode.value] = mode_steps.get(status.mode.value, 0) + 1
+            time_to_reached = round(t, 9)
         v_d, delta_d = status.command
         forward = v_d * math.cos(delta_d)
         sign = 0 if abs(forward) < SWITCH_DEADBAND else (1 if forward > 0 else -1)
@@ -139,7 +154,7 @@ def run_scenario(start: Sequence[float], goal: Sequence[float], *, duration: flo
             switches += 1
         last_sign = sign or last_sign
         if trace is not None:
-            trace.t.append(k * period)
+            trace.t.append(t)
             trace.true_pose.append(truck.pose)
             trace.measured.append(tuple(measured))
             trace.v_d.append(v_d)
@@ -148,6 +163,9 @@ def run_scenario(start: Sequence[float], goal: Sequence[float], *, duration: flo
             trace.delta.append(truck.actuators.delta)
             trace.mode.append(status.mode.value)
             trace.nav.append(None if status.nav is None else status.nav[:3])
+        inner = sample_steps(k, period, rate)
+        dt = inner / rate
+        mode_times[status.mode.value] = mode_times.get(status.mode.value, 0.0) + dt
         for _ in range(inner):
             x0, y0 = truck.body.x, truck.body.y
             truck.step(v_d, delta_d)
@@ -158,7 +176,7 @@ def run_scenario(start: Sequence[float], goal: Sequence[float], *, duration: flo
         if not inside:
             time_to_within = None
         elif time_to_within is None:
-            time_to_within = round((k + 1) * period, 9)
+            time_to_within = round(sample_time(k + 1, period, rate), 9)
     x, y, theta = truck.pose
     final = (x, y, wrap_angle(theta))
     return ScenarioResult(
@@ -168,7 +186,7 @@ def run_scenario(start: Sequence[float], goal: Sequence[float], *, duration: flo
         path_length=path_length, direction_switches=switches,
         final_xy_error=math.hypot(x - goal_pose.x, y - goal_pose.y),
         final_yaw_error=abs(wrap_angle(goal_pose.theta - theta)),
-        mode_times={mode: round(steps * period, 9) for mode, steps in mode_steps.items()},
+        mode_times={mode: round(seconds, 9) for mode, seconds in mode_times.items()},
         trace=trace)
 
 

@@ -26,7 +26,8 @@ def test_the_slip_alone_keeps_the_papers_laws_from_settling(law):
     """Figs. 6-9 without any noise: the slip of Section 5.1 leaves the laws turning."""
     kwargs = {'law': law, 'noise': False, 'duration': 40.0, **FIGS_6_9, **PAPERS_LAWS}
     slipping = run_scenario((3.0, 3.0, 0.0), (0.0, 0.0, 0.0), **kwargs)
-    assert slipping.time_to_within_tolerance is None and slipping.final_xy_error > 0.01
+    assert slipping.time_to_within_tolerance is None
+    assert slipping.final_xy_error > 0.01 or slipping.final_yaw_error > 0.05
     exact = run_scenario((3.0, 3.0, 0.0), (0.0, 0.0, 0.0), slip=False, **kwargs)
     assert exact.time_to_within_tolerance is not None and exact.final_xy_error < 1e-4
 
