@@ -42,15 +42,18 @@ class FixLimits:
 
 
 class FixChecks:
-    """Judges each valid fix against the last published one; `accept` records a published fix."""
+    """Judges each valid fix against the last published one; `accept` records a published fix.
+
+    `last` is that fix: (the reply's position, O_b, the time it was published), or None.
+    """
 
     def __init__(self) -> None:
-        self._last: tuple[Position, Pose2D, float] | None = None
+        self.last: tuple[Position, Pose2D, float] | None = None
 
     def problem(self, position: Position, pose: Pose2D, now: float,
                 limits: FixLimits) -> str | None:
         """REPEAT, OUTSIDE or JUMP for what is wrong with this fix of O_b at `now`, or None."""
-        last = self._last
+        last = self.last
         if last is not None:
             last_position, _, last_time = last
             if position == last_position and now - last_time < limits.scan_period:
@@ -70,7 +73,7 @@ class FixChecks:
 
     def accept(self, position: Position, pose: Pose2D, now: float) -> None:
         """This fix was published: the next ones are judged against it."""
-        self._last = position, pose, now
+        self.last = position, pose, now
 
 
 def fix_variances(quality: int, stddev_xy: float, stddev_yaw: float,

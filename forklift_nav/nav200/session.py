@@ -120,8 +120,6 @@ class Nav200Session:
         self._repeated_fixes = 0
         self._implausible_fixes = 0
         self._last_position: Position | None = None
-        self._last_fix: Position | None = None
-        self._last_fix_time: float | None = None
         self._last_device_error = ''
         self._last_speed_sent: tuple[float, float, float | None] | None = None
         self._feedback: BodyVelocity | None = None
@@ -179,7 +177,7 @@ class Nav200Session:
             implausible_fixes=self._implausible_fixes,
             expected_rate=self._config.expected_rate,
             last_position=self._last_position,
-            last_fix_age=None if self._last_fix_time is None else now - self._last_fix_time,
+            last_fix_age=None if self._checks.last is None else now - self._checks.last[2],
             rate=self._rate.rate(), rate_window=self._rate.window,
             rate_events=self._rate.total, connected=link.is_open, bytes_rx=link.bytes_rx,
             bytes_tx=link.bytes_tx, opens=link.opens, last_error=link.last_error,
@@ -308,7 +306,6 @@ class Nav200Session:
         self._checks.accept(position, pose, now)
         self._fixes += 1
         self._rate.tick()
-        self._last_fix, self._last_fix_time = position, now
         variances = fix_variances(position.quality, config.stddev_xy, config.stddev_yaw,
                                   config.mount)
         self._on_fix(Fix(pose, position, reply.stamp, variances))
@@ -342,11 +339,10 @@ class Nav200Session:
             else:
                 # PV wants the layer frame: rotate by the scanner's heading from the last
                 # published fix, and only while it is as fresh as the feedback has to be.
-                last = self._last_fix
-                if (last is None or self._last_fix_time is None
-                        or self._clock() - self._last_fix_time > config.feedback_timeout):
+                last = self._checks.last
+                if last is None or self._clock() - last[2] > config.feedback_timeout:
                     return nav200.get_position()
-                vx, vy = nav200.rotate(vx, vy, last.theta)
+                vx, vy = nav200.rotate(vx, vy, last[0].theta)
                 request = nav200.get_position_with_speed(vx, vy, omega, absolute=True,
                                                          omega_scale=config.omega_scale)
         except nav200.ProtocolError as exc:
