@@ -216,18 +216,18 @@ class ConfigurationControllerNode(Node):
         t = msg.header.stamp
         stamp_ns = Time.from_msg(t).nanoseconds or self.get_clock().now().nanoseconds
         had_fault = dict(self.supervisor.faults)
-        sample = self.supervisor.on_feedback(state, stamp_ns, self._now())
+        now = self._now()
+        sample = self.supervisor.on_feedback(state, stamp_ns, now)
         self._log_fault_change(had_fault)
         if sample is None:
             self.get_logger().warning('drive_feedback refused: no finite wheel angle',
                                       throttle_duration_sec=5.0)
             return
-        now = self._now()
         if now - self._last_odom >= self._params['period']:
             self._last_odom = now
             self._odom_pub.publish(odometry_message(
                 sample, self.supervisor.controller.config.wheelbase, msg.header.stamp))
-        self._check_timeouts()
+        self._check_timeouts(now)
 
     def _on_tick(self) -> None:
         if self._pending_goal is not None:
@@ -235,12 +235,15 @@ class ConfigurationControllerNode(Node):
         had_fault = dict(self.supervisor.faults)
         self._check_commanders()
         self._log_fault_change(had_fault)
-        self._check_timeouts()
+        self._check_timeouts(self._now())
 
-    def _check_timeouts(self) -> None:
-        """Stale poses or feedback: the stop command, at once."""
+    def _check_timeouts(self, now: float) -> None:
+        """Any fault at steady time `now`: the next command of its controlled stop, at once.
+
+        Stale poses and stale feedback are found here.
+        """
         had_fault = dict(self.supervisor.faults)
-        command = self.supervisor.on_tick(self._now())
+        command = self.supervisor.on_tick(now)
         self._log_fault_change(had_fault)
         if command is not None:
             self._publish_command(command, self.get_clock().now().to_msg())

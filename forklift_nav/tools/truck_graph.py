@@ -51,8 +51,10 @@ def write_run_params(path: Path, namespace: str,
                      per_node: dict[str, dict[str, object]]) -> Path:
     """A params file that gives each node this run's values by its fully qualified name.
 
-    Such an entry beats every wildcard entry of the shipped file (`/**`, `/**/<node>`), which a
-    `-p name:=value` override would not (README, "Parameter files").
+    Given after the shipped file, its keys are new ones and come last, so they beat the
+    shipped wildcard entries (`/**`, `/**/<node>`): rcl keeps a key where it first appeared
+    and rclpy applies the matching keys in that order. A `-p name:=value` goes into `/**` and
+    would lose (README, "Parameter files").
     """
     ns = namespace.rstrip('/')
     path.write_text(yaml.safe_dump({f'{ns}/{node}': {'ros__parameters': values}
