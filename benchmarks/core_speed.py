@@ -27,29 +27,47 @@ from forklift_nav.sim.montecarlo import random_cases, run_batch
 from forklift_nav.sim.plant import PlantParams, Truck
 from forklift_nav.sim.scenario import make_controller, run_scenario, sample_steps
 
-Drive = list[tuple[Pose2D, list[DriveState]]]
+Drive = list[tuple[Pose2D, list[DriveState], Pose2D | None]]
+FEEDBACK_INTERVAL = 0.04     # [s] the PLC's feedback period
+
+
+def _stamps(k: int, j: int, period: float) -> tuple[float, float]:
+    """Feedback sample j before pose k, and pose k: their times [s] (stamps alike)."""
+    return k * period + FEEDBACK_INTERVAL * j, (k + 1) * period
 
 
 def recorded_drive() -> Drive:
-    """The poses of a real drive to the goal, each with the feedback samples before it."""
+    """A supervised drive to the goal: each pose with the feedback before it, and the odometry.
+
+    Recorded through `Supervisor`, so that both benchmarks replay what it decided: the bare
+    controller is given the same wheel odometry the supervisor gave it.
+    """
     plant = PlantParams.from_config()
     truck = Truck(plant, (3.0, 3.0, 0.0), seed=1)
+    params = CONTROLLER.resolve()
+    supervisor = Supervisor(make_controller('robust'), SupervisorConfig.from_params(params))
+    supervisor.on_feedback(truck.actuators.drive_state(), 0, 0.0)
+    supervisor.on_goal('map', (0.0, 0.0, 0.0), yaw_to_quaternion(0.0))
+    period, rate = params['period'], plant.inner_rate
     drive: Drive = []
-    controller = make_controller('robust')
-    controller.set_goal(Pose2D(0.0, 0.0, 0.0))
-    period, rate = controller.config.gains.period, plant.inner_rate
+    samples: list[DriveState] = []
     k = 0
-    while controller.mode is not Mode.REACHED:
+    while supervisor.controller.mode is not Mode.REACHED and k < 1000:
         pose = Pose2D(*truck.measure())
-        v, delta = controller.step(pose).command
+        t = _stamps(k, 0, period)[1]
+        odometry = supervisor.odometry.at(round(t * 1e9))
+        v, delta = supervisor.on_pose('map', pose.x, pose.y, yaw_to_quaternion(pose.theta), t,
+                                      round(t * 1e9))
+        drive.append((pose, samples, None if odometry is None else odometry.pose))
         samples = []
-        inner = sample_steps(k, period, rate)
-        for j in range(1, inner + 1):
+        for j in range(1, sample_steps(k, period, rate) + 1):
             truck.step(v, delta)
-            if j % 4 == 0 or j == inner:    # 25 Hz, about 3 samples per pose
+            if j % 4 == 0 and len(samples) < 3:    # 25 Hz, about 3 samples per pose
                 samples.append(truck.actuators.drive_state())
-        drive.append((pose, samples))
         k += 1
+        for j, state in enumerate(samples):
+            t = _stamps(k, j, period)[0]
+            supervisor.on_feedback(state, round(t * 1e9), t)
     return drive
 
 
@@ -60,8 +78,8 @@ def controller_step_us(drive: Drive, repeats: int = 5) -> float:
         controller = make_controller('robust')
         controller.set_goal(Pose2D(0.0, 0.0, 0.0))
         t0 = time.perf_counter()
-        for pose, _samples in drive:
-            controller.step(pose)
+        for pose, _samples, odometry in drive:
+            controller.step(pose, None, odometry)
         times.append((time.perf_counter() - t0) / len(drive) * 1e6)
     return statistics.median(times)
 
@@ -69,20 +87,20 @@ def controller_step_us(drive: Drive, repeats: int = 5) -> float:
 def supervised_step_us(drive: Drive, repeats: int = 5) -> tuple[float, int]:
     """As `controller_step_us`, through the node's Supervisor with feedback; and its faults."""
     times, faults = [], 0
-    quaternions = [yaw_to_quaternion(pose.theta) for pose, _ in drive]
+    quaternions = [yaw_to_quaternion(pose.theta) for pose, _, _ in drive]
     params = CONTROLLER.resolve()
     config = SupervisorConfig.from_params(params)
     period = params['period']
     for _ in range(repeats):
         supervisor = Supervisor(make_controller('robust'), config)
-        supervisor.on_feedback(drive[0][1][0], 0, 0.0)
+        supervisor.on_feedback(drive[0][1][0] if drive[0][1] else drive[1][1][0], 0, 0.0)
         supervisor.on_goal('map', (0.0, 0.0, 0.0), yaw_to_quaternion(0.0))
         t0 = time.perf_counter()
-        for k, ((pose, samples), q) in enumerate(zip(drive, quaternions, strict=True)):
+        for k, ((pose, samples, _), q) in enumerate(zip(drive, quaternions, strict=True)):
             for j, state in enumerate(samples):
-                t = k * period + 0.04 * j
+                t = _stamps(k, j, period)[0]
                 supervisor.on_feedback(state, round(t * 1e9), t)
-            t = (k + 1) * period
+            t = _stamps(k, 0, period)[1]
             supervisor.on_pose('map', pose.x, pose.y, q, t, round(t * 1e9))
         times.append((time.perf_counter() - t0) / len(drive) * 1e6)
         faults = supervisor.faults_seen

@@ -29,14 +29,18 @@
     k_v3: 0.2                 # [m/s] robust term bound
     epsilon: 0.005            # [1/s] boundary layer of (74)-(75)
     k_bar: 0.1                # bound of the modelling errors, Section 3.2 / 4
-    k_theta: 3.0              # [1/s] heading gain when turning in place (Remarks 1, 4)
+    k_theta: 4.5              # [1/s] heading gain when turning in place (Remarks 1, 4)
     phi_max: 0.9              # |phi| saturation inside alpha' (control_laws docstring)
     xy_tolerance: 0.02        # [m] goal reached: position
     yaw_tolerance: 0.01       # [rad] goal reached: heading
-    settle_time: 1.0          # [s] the pose is held inside the tolerance this long
+    settle_time: 0.5          # [s] the truck stands this long before reached
     final_radius: 0.5         # [m] below it the laws give way to the final approach
-    hold_samples: 3           # poses averaged while standing, before each final-approach move
-    approach_speed: 0.3       # [m/s] straight final approach
+    hold_samples: 3           # fixes at least, standing, before each final-approach decision
+    max_hold_time: 30.0       # [s] longest stand for one decision (tolerances needing more: refused)
+    pose_noise:               # what the final approach averages against (core/pose_estimate.py)
+      sigma_xy: 0.0058        # [m] of a fix per axis (uniform within 0.01 m: 0.01 / sqrt(3))
+      sigma_theta: 0.00058    # [rad]
+    approach_speed: 1.0       # [m/s] final approach (braking to stop on the goal: a_max)
     direction_hysteresis: 0.2 # [rad] |alpha| past pi/2 before the direction flips
     direction_confirm: 3      # samples past the hysteresis before the direction flips
     escape_speed: 0.1         # v_epsilon [m/s] of Remark 2

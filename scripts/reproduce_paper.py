@@ -36,7 +36,7 @@ from forklift_nav.sim.scenario import (
     ScenarioResult,
     UNLIMITED_TRUCK,
 )
-from forklift_nav.tools.plots import plot_runs
+from forklift_nav.tools.plots import paper_figure, save
 
 PARAMS = CONTROLLER.resolve()
 TOLERANCE = f"{PARAMS['xy_tolerance']:g} m, {PARAMS['yaw_tolerance']:g} rad"
@@ -156,6 +156,57 @@ def monte_carlo(cases: int) -> list[str]:
     return rows
 
 
+def docking_targets(cases: int, seeds: int = 10) -> list[str]:
+    """The controller v2 figures: docking precision, speed against Nav2's law, the paper's.
+
+    Each line gives the figure, what it must reach, and what it is here.
+    """
+    pairs = random_cases(cases, seed=2026)
+    tight = run_batch(pairs, seed=7, xy_tolerance=0.005, yaw_tolerance=0.002)
+    ours = run_batch(pairs, seed=7)
+    graceful = run_batch(pairs, law='graceful', seed=7)
+    a, b = ours.time_to_within_tolerance, graceful.time_to_within_tolerance
+    both = ~np.isnan(a) & ~np.isnan(b)
+    t0 = time.perf_counter()
+    run_batch(random_cases(500, seed=3))
+    speed = 500 * 60.0 / (time.perf_counter() - t0)
+    lines = [
+        f'- Monte Carlo, 0.005 m / 0.002 rad: {int(tight.within_tolerance.sum())}/{cases} '
+        f'within (target all), time_to_within_tolerance median '
+        f'{np.nanmedian(tight.time_to_within_tolerance):.1f} s, worst final error '
+        f'{tight.final_xy_error.max():.4f} m / {tight.final_yaw_error.max():.4f} rad.',
+        f'- Monte Carlo, {TOLERANCE}: {int(ours.within_tolerance.sum())}/{cases} within, '
+        f'time_to_within_tolerance median {np.nanmedian(a):.1f} s (target <= 16.4 s).',
+        f'- Against the Nav2 graceful law on the {int(both.sum())} cases both reach: median of '
+        f't_ours / t_graceful {np.median(a[both] / b[both]):.2f} (target <= 1.0; '
+        f'{np.median(a[both]):.1f} s against {np.median(b[both]):.1f} s).',
+        f'- Batch speed, 500 trucks: {speed:.0f} simulated truck-seconds per second '
+        '(target >= 20 000; `benchmarks/core_speed.py` measures it too).']
+    stop = {'xy_tolerance': 0.01, 'yaw_tolerance': 0.002}
+    for label, law, overrides, start, at, target in (
+            ("Figs. 6-9 on the paper's truck", 'robust', UNLIMITED_TRUCK, (3.0, 3.0, 0.0), 8.0,
+             (0.0164, 0.005)),
+            ("Figs. 6-9 on the paper's truck", 'nominal', UNLIMITED_TRUCK, (3.0, 3.0, 0.0), 8.0,
+             (0.0164, 0.005)),
+            ("Figs. 10-13 on the real truck", 'robust', {}, (0.0, 0.0, 0.5 * math.pi), 6.0,
+             (0.010, 0.002))):
+        at_t = [r.pose_at(at) for r in seed_runs(start, at, seeds, law=law, **FIGS_6_9, **stop,
+                                                  **overrides)]
+        lines.append(f'- {label}, {law}, stop tolerances 0.01 m / 0.002 rad, at {at:g} s: '
+                     f'{np.median([math.hypot(p[0], p[1]) for p in at_t]):.4f} m, '
+                     f'{np.median([heading(p) for p in at_t]):.4f} rad (median of {seeds} seeds; '
+                     f'target {target[0]} m, {target[1]} rad).')
+    for label, start, at in (('forward', (-5.55, 1.58, -0.71), 49.5),
+                             ('backward', (4.75, -1.3, -0.16), 35.0)):
+        at_t = [r.pose_at(at) for r in seed_runs(start, at, seeds, k_v1=0.3, epsilon=0.01,
+                                                  xy_tolerance=0.01, yaw_tolerance=0.005)]
+        inside = sum(math.hypot(p[0], p[1]) <= 0.02 and heading(p) <= 0.01 for p in at_t)
+        lines.append(f'- Section 6 {label}, k_v1 = 0.3, epsilon = 0.01, stop tolerances '
+                     f'0.01 m / 0.005 rad: {inside}/{seeds} seeds within 0.02 m / 0.01 rad at '
+                     f'{at:g} s (target all).')
+    return lines
+
+
 def _spread(times: np.ndarray) -> str:
     """Median / p95 of the times that are not NaN, or '-'."""
     done = times[~np.isnan(times)]
@@ -193,8 +244,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     for name, start, at, paper, laws, gains, figure in specs:
         rows, runs = scenario_rows(name, start, at, paper, args.seeds, laws, **gains)
         table += rows
-        plot_runs(list(runs.values()), figures / f'{figure}.png', labels=list(runs),
-                  title=f'{name} (seed 0)')
+        save(paper_figure(list(runs.items()), snapshot=at, paper=paper,
+                          title=f'{name} (seed 0, per-sample noise)'), figures / f'{figure}.png')
         print(f'{name}: done', file=sys.stderr)
 
     readings = ['| noise | slip | law | pose at 8 s (seed 0) | distance, heading error at 8 s '
@@ -267,6 +318,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         'reimplemented from docs/baselines.md and run through the same limiter).',
         '',
         *mc,
+        '',
+        '## Docking: precision and speed',
+        '',
+        'Per-sample noise, slip on; the Monte Carlo pairs as above.',
+        '',
+        *docking_targets(args.cases),
         '',
         'Figures (seed 0, per-sample noise): `figures/fig06_09.png`, `figures/fig10_13.png`, '
         '`figures/fig14_17.png`, `figures/fig18_21.png`.',

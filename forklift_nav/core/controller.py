@@ -9,31 +9,29 @@
   pushed off it at `escape_speed` for `escape_time` (Remark 2); a drive that has not brought
   rho below 90 % of its best for `progress_timeout` falls back to the final approach's moves,
   whatever the distance, so that no start can keep the truck circling;
-- final approach, within `final_radius` of the goal position. There the bearing to the goal,
-  hence alpha and phi, carries the position noise divided by rho (0.014 m / 0.1 m = 0.14 rad)
-  and the laws, whose steering gain on alpha' is k_v2 l, turn it into steering noise. So the
-  truck stands still, averages `hold_samples` poses, and moves in steps it can measure:
-  turn in place to face the goal point if it is off to the side, drive straight to it by
-  dead reckoning, stand and average again, and once on the goal position turn in place to the
-  goal heading (the rho = 0 case of Remarks 1 and 4). Turning in place does not move O_b.
-- reached: the pose, averaged over `settle_time`, is within both tolerances; the command is
-  zero and stays zero until the next goal, so the truck does not wander at the goal. A truck
-  pushed far from the goal before that drives with the laws again (Remark 4).
+- final approach, within `final_radius` of the goal position (`core.final_approach`): the
+  truck stands and averages fixes (`core.pose_estimate`) until their bound decides, so their
+  number follows the tolerance and the sensor's noise (a tolerance that would need more than
+  `max_hold_time` of them is refused), and moves in steps the wheel odometry measures;
+- reached: the estimate within both tolerances by its bound, after `settle_time` standing; the
+  command is zero and stays zero until the next goal, so the truck does not wander at the
+  goal. A truck pushed far from the goal before that drives with the laws again (Remark 4).
 
 `final_radius = 0` leaves the laws alone all the way, as the paper simulates them.
 Plain Python, no ROS: the `configuration_controller` node feeds it poses and goals.
 """
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass
-import enum
 import math
 from typing import Any
 
-from forklift_nav.core.control_laws import configuration_law, DriveCommand, Gains, turn_in_place
-from forklift_nav.core.geometry import Pose2D, wrap_angle
+from forklift_nav.core.control_laws import configuration_law, DriveCommand, Gains
+from forklift_nav.core.final_approach import FinalApproach
+from forklift_nav.core.geometry import Pose2D, relative
 from forklift_nav.core.limits import limit_command, Limits, stop_command
+from forklift_nav.core.modes import DRIVING, INACTIVE, Mode
 from forklift_nav.core.navigation import (
     FORWARD,
     goal_region,
@@ -41,32 +39,18 @@ from forklift_nav.core.navigation import (
     NavigationVariables,
     virtual_angles,
 )
+from forklift_nav.core.odometry import roll
+from forklift_nav.core.pose_estimate import (
+    fixes_needed,
+    PoseEstimate,
+    supported_tolerance,
+    Z_THETA,
+    Z_XY,
+)
 
-# The final approach aims at half the position tolerance and accepts a straight approach when
-# the goal point is within a quarter of it of the truck's axis.
-AIM = 0.5
-ON_AXIS = 0.25
+__all__ = ['ConfigurationController', 'ControllerConfig', 'ControllerStatus', 'Mode']
 
-
-class Mode(enum.Enum):
-    """What the controller is doing; the values are what the status topic shows."""
-
-    IDLE = 'idle'
-    STARTING = 'starting'       # a goal arrived; the direction is chosen at the next pose
-    FORWARD = 'forward'
-    BACKWARD = 'backward'
-    ESCAPING = 'escaping'
-    HOLDING = 'holding'
-    ALIGNING = 'aligning'
-    APPROACHING = 'approaching'
-    TURNING = 'turning in place'
-    SETTLING = 'settling'
-    REACHED = 'reached'
-    STOPPED = 'stopped by fault'
-
-
-DRIVING = (Mode.FORWARD, Mode.BACKWARD)
-INACTIVE = (Mode.IDLE, Mode.REACHED, Mode.STOPPED)
+ORIGIN = Pose2D(0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -82,6 +66,9 @@ class ControllerConfig:
     settle_time: float
     final_radius: float
     hold_samples: int
+    max_hold_time: float
+    sigma_xy: float
+    sigma_theta: float
     approach_speed: float
     direction_hysteresis: float
     direction_confirm: int
@@ -104,6 +91,30 @@ class ControllerConfig:
             raise ValueError('direction_hysteresis must be in [0, pi/2)')
         if self.direction_confirm < 1 or self.hold_samples < 1:
             raise ValueError('direction_confirm and hold_samples must be >= 1')
+        if self.final_radius > 0.0:
+            self._check_supported('xy_tolerance', self.xy_tolerance, self.sigma_xy, Z_XY, 'm')
+            self._check_supported('yaw_tolerance', self.yaw_tolerance, self.sigma_theta,
+                                  Z_THETA, 'rad')
+
+    @property
+    def max_fixes(self) -> int:
+        """Fixes after which a stand decides, whatever the estimate: enough for both tolerances."""
+        return max(self.hold_samples,
+                   fixes_needed(self.xy_tolerance, self.sigma_xy, Z_XY),
+                   fixes_needed(self.yaw_tolerance, self.sigma_theta, Z_THETA))
+
+    def _check_supported(self, name: str, tolerance: float, sigma: float, z: float,
+                         unit: str) -> None:
+        """A tolerance the pose noise cannot support within `max_hold_time` is refused."""
+        period = self.gains.period
+        needed = fixes_needed(tolerance, sigma, z)
+        if needed * period > self.max_hold_time:
+            most = max(1, math.floor(self.max_hold_time / period))
+            raise ValueError(
+                f'{name} {tolerance:g} {unit} needs {needed} standing fixes '
+                f'({needed * period:.0f} s) at the pose noise (sigma {sigma:g} {unit}); '
+                f'max_hold_time {self.max_hold_time:g} s supports {name} >= '
+                f'{supported_tolerance(most, sigma, z):.4f} {unit}')
 
     @classmethod
     def from_params(cls, params: Mapping[str, Any], **overrides: Any) -> ControllerConfig:
@@ -121,11 +132,13 @@ class ControllerConfig:
         if p['law'] not in ('robust', 'nominal'):
             raise ValueError(f"law must be 'robust' or 'nominal', not {p['law']!r}")
         floats = ('xy_tolerance', 'yaw_tolerance', 'settle_time', 'final_radius',
-                  'approach_speed', 'direction_hysteresis', 'escape_speed', 'escape_time',
-                  'progress_timeout')
+                  'max_hold_time', 'approach_speed', 'direction_hysteresis', 'escape_speed',
+                  'escape_time', 'progress_timeout')
         return cls(gains=gains, limits=limits, wheelbase=float(p['truck.wheelbase']),
                    robust=p['law'] == 'robust',
                    hold_samples=int(p['hold_samples']),
+                   sigma_xy=float(p['pose_noise.sigma_xy']),
+                   sigma_theta=float(p['pose_noise.sigma_theta']),
                    direction_confirm=int(p['direction_confirm']),
                    **{name: float(p[name]) for name in floats})
 
@@ -145,15 +158,7 @@ class ControllerStatus:
         return self.mode is Mode.REACHED
 
 
-def mean_pose(poses: Sequence[Pose2D]) -> Pose2D:
-    """Average of poses (headings averaged on the circle)."""
-    n = len(poses)
-    return Pose2D(sum(p.x for p in poses) / n, sum(p.y for p in poses) / n,
-                  math.atan2(sum(math.sin(p.theta) for p in poses),
-                             sum(math.cos(p.theta) for p in poses)))
-
-
-class ConfigurationController:
+class ConfigurationController(FinalApproach):
     """Call `set_goal` when a goal arrives and `step` with every measured pose (period T)."""
 
     def __init__(self, config: ControllerConfig) -> None:
@@ -170,15 +175,19 @@ class ConfigurationController:
         self._best_rho = math.inf
         self._no_progress = 0
         self._forced = False    # final approach entered by the progress watchdog
-        self._target = 0.0      # heading to turn to, or distance to drive, in the final approach
-        self._travelled = 0.0
-        self._align_tolerance = 0.0
-        self._held: list[Pose2D] = []
+        self._target = 0.0      # heading to turn to in the final approach
+        self._approach_direction = FORWARD
+        self._estimate = PoseEstimate(config.sigma_xy, config.sigma_theta)
+        self._stand_fixes = 0   # fixes fused since O_b last moved
+        self._fixes_here = 0    # fixes fused in the present stand or settle
+        self._steered = 0       # periods the steering command has stood at the move's angle
+        self._odometry: Pose2D | None = None
         self._reached_before_fault = False
 
     def reconfigure(self, config: ControllerConfig) -> None:
         """Take new gains, limits or tolerances; the goal and the mode are kept."""
         self.config = config
+        self._estimate.sigma_xy, self._estimate.sigma_theta = config.sigma_xy, config.sigma_theta
 
     def set_goal(self, goal: Pose2D) -> None:
         """A new goal replaces the old one; the direction is chosen at the next pose."""
@@ -228,15 +237,19 @@ class ConfigurationController:
             self.mode = Mode.IDLE if self.goal is None else Mode.STARTING
             self._direction_pending = True
 
-    def step(self, pose: Pose2D, dt: float | None = None) -> ControllerStatus:
+    def step(self, pose: Pose2D, dt: float | None = None,
+             odometry: Pose2D | None = None) -> ControllerStatus:
         """One sample: the command to hold until the next pose.
 
         `dt` [s] is the time since the previous sample (None: the period T). The limits act
         over it, but never over more than T: poses that come faster than T cannot speed up
-        the ramps, and a gap cannot allow a larger step than one period would.
+        the ramps, and a gap cannot allow a larger step than one period would. `odometry` is
+        the wheel odometry's pose of O_b (`core.odometry`, any fixed frame) at the pose's
+        stamp: the final approach carries its estimate by it. Without it, the commands are
+        dead-reckoned instead, which the drive's lag makes centimetres worse.
         """
-        period = self.config.gains.period
         interval = self._interval(dt)
+        motion = self._motion(odometry, dt)
         if self.goal is None or self.mode in INACTIVE:
             self.command = stop_command(self.command, self.config.limits, interval)
             nav = None if self.goal is None else navigation_variables(pose, self.goal)
@@ -244,16 +257,24 @@ class ConfigurationController:
         nav = navigation_variables(pose, self.goal)
         if self._direction_pending:
             self._start(nav)
-        wanted = self._wanted(pose, nav)
+        wanted = self._wanted(pose, nav, motion)
         if self.mode is Mode.REACHED:
             self.command = DriveCommand(0.0, self.command.delta)
         else:
             self.command = limit_command(wanted, self.command, self.config.limits, interval)
-        if self.mode is Mode.APPROACHING:
-            # Dead reckoning over the coming interval, taken as long as the last one.
-            self._travelled += (self.command.v * math.cos(self.command.delta)
-                                * (period if dt is None else max(dt, 0.0)))
         return ControllerStatus(self.mode, self.command, nav, self.direction)
+
+    def _motion(self, odometry: Pose2D | None, dt: float | None) -> Pose2D:
+        """How O_b moved since the last sample, in its own frame at that sample."""
+        if odometry is None:
+            # Dead reckoning of the command held over the last interval.
+            h = self.config.gains.period if dt is None else max(dt, 0.0)
+            pose, _ = roll(ORIGIN, self.command.v * h, self.command.delta,
+                           self.config.wheelbase)
+            self._odometry = None
+            return pose
+        last, self._odometry = self._odometry, odometry
+        return ORIGIN if last is None else relative(last, odometry)
 
     def _interval(self, dt: float | None) -> float:
         """The time the limits act over: dt within [0, T], T when unknown."""
@@ -272,14 +293,14 @@ class ConfigurationController:
         self._past_boundary = self._stalled = self._no_progress = 0
         self._best_rho = nav.rho
 
-    def _wanted(self, pose: Pose2D, nav: NavigationVariables) -> DriveCommand:
+    def _wanted(self, pose: Pose2D, nav: NavigationVariables, motion: Pose2D) -> DriveCommand:
         cfg = self.config
         if self.mode in DRIVING:
             self._watch_progress(nav.rho)
             if nav.rho < cfg.final_radius or self._forced:
                 self._hold()
         if self.mode not in DRIVING and self.mode is not Mode.ESCAPING:
-            return self._final_approach(pose)
+            return self._final_approach(pose, motion)
         if self.mode is Mode.ESCAPING:
             self._countdown -= 1
             if self._countdown <= 0:
@@ -323,91 +344,3 @@ class ConfigurationController:
         self.mode = Mode.ESCAPING
         self._countdown = max(1, round(cfg.escape_time / cfg.gains.period))
         return DriveCommand(self.direction * cfg.escape_speed, self.command.delta)
-
-    # --- final approach ------------------------------------------------------------------
-
-    def _hold(self) -> None:
-        self.mode = Mode.HOLDING
-        self._held = []
-
-    def _final_approach(self, pose: Pose2D) -> DriveCommand:
-        """One step of holding, aligning, approaching, turning or settling."""
-        if self.mode in (Mode.HOLDING, Mode.SETTLING):
-            self._stand(pose)
-        if self.mode in (Mode.ALIGNING, Mode.TURNING):
-            return self._turn(pose)
-        if self.mode is Mode.APPROACHING:
-            return self._approach()
-        return DriveCommand(0.0, self.command.delta)
-
-    def _stand(self, pose: Pose2D) -> None:
-        cfg = self.config
-        if self.command.v == 0.0:           # stood still through the last period
-            self._held.append(pose)
-        if (self.mode is Mode.SETTLING
-                and abs(wrap_angle(self.goal.theta - pose.theta)) > cfg.yaw_tolerance):
-            self._turn_to(self.goal.theta, Mode.TURNING)
-            return
-        needed = (cfg.hold_samples if self.mode is Mode.HOLDING
-                  else max(1, round(cfg.settle_time / cfg.gains.period)))
-        if len(self._held) >= needed:
-            self._decide(mean_pose(self._held))
-
-    def _turn(self, pose: Pose2D) -> DriveCommand:
-        """Turn in place to `_target` (a heading), measuring the heading every sample."""
-        cfg = self.config
-        error = wrap_angle(self._target - pose.theta)
-        done = 0.25 * cfg.yaw_tolerance if self.mode is Mode.TURNING else self._align_tolerance
-        if abs(error) <= done:
-            if self.mode is Mode.TURNING:
-                self.mode, self._held = Mode.SETTLING, []
-            else:
-                self._hold()
-            return DriveCommand(0.0, self.command.delta)
-        k_theta = min(cfg.gains.k_theta, cfg.limits.turn_rate_max / abs(error))
-        wanted = turn_in_place(error, k_theta, cfg.wheelbase, self.command.delta)
-        if abs(wanted.delta - self.command.delta) > 0.01:
-            return DriveCommand(0.0, wanted.delta)    # the wheel first turns across, standing
-        return wanted
-
-    def _approach(self) -> DriveCommand:
-        """Drive `_target` metres (signed) straight ahead, by dead reckoning of the commands."""
-        cfg = self.config
-        remaining = self._target - self._travelled
-        if abs(remaining) < 1e-4 or remaining * self._target < 0.0:
-            self._hold()
-            return DriveCommand(0.0, self.command.delta)
-        speed = min(cfg.approach_speed, math.sqrt(2.0 * cfg.limits.a_max * abs(remaining)),
-                    abs(remaining) / cfg.gains.period)
-        return DriveCommand(math.copysign(speed, remaining), 0.0)
-
-    def _decide(self, held: Pose2D) -> None:
-        """From an averaged standing pose: reached, turn, approach, align or drive again."""
-        cfg = self.config
-        nav = navigation_variables(held, self.goal)
-        if not self._forced and nav.rho > 1.5 * max(cfg.final_radius,
-                                                      cfg.xy_tolerance):     # Remark 4
-            self._direction_pending = True
-            self.mode = Mode.STARTING
-            return
-        heading_error = abs(wrap_angle(self.goal.theta - held.theta))
-        if (self.mode is Mode.SETTLING and nav.rho <= cfg.xy_tolerance
-                and heading_error <= cfg.yaw_tolerance):
-            self.mode = Mode.REACHED
-            return
-        if nav.rho <= AIM * cfg.xy_tolerance or (
-                self.mode is Mode.SETTLING and nav.rho <= cfg.xy_tolerance):
-            self._turn_to(self.goal.theta, Mode.TURNING)
-            return
-        along = nav.rho * math.cos(nav.alpha)      # goal in the body frame of the held pose
-        across = nav.rho * math.sin(nav.alpha)
-        if abs(across) <= ON_AXIS * cfg.xy_tolerance:
-            self.mode, self._target, self._travelled = Mode.APPROACHING, along, 0.0
-            return
-        bearing = held.theta + nav.alpha
-        facing = bearing if abs(nav.alpha) <= 0.5 * math.pi else bearing + math.pi
-        self._align_tolerance = 0.5 * ON_AXIS * cfg.xy_tolerance / nav.rho
-        self._turn_to(wrap_angle(facing), Mode.ALIGNING)
-
-    def _turn_to(self, heading: float, mode: Mode) -> None:
-        self.mode, self._target = mode, heading

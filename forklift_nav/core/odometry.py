@@ -83,11 +83,7 @@ class WheelOdometry:
             return None
         newest = self._history[-1]
         if stamp_ns >= newest.stamp_ns:
-            h = min((stamp_ns - newest.stamp_ns) * 1e-9, EXTRAPOLATE)
-            pose, ds = roll(newest.pose, newest.v * h, newest.delta, self.wheelbase)
-            return OdometrySample(stamp_ns, pose, newest.distance + ds,
-                                  newest.turned + abs(pose.theta - newest.pose.theta),
-                                  newest.v, newest.delta)
+            return self._moved_on(newest, stamp_ns)
         if stamp_ns <= self._history[0].stamp_ns:
             return self._history[0]
         after = newest
@@ -103,6 +99,26 @@ class WheelOdometry:
         pose = Pose2D(*(between(a, b) for a, b in zip(before.pose, after.pose, strict=True)))
         return OdometrySample(stamp_ns, pose, between(before.distance, after.distance),
                               between(before.turned, after.turned), after.v, after.delta)
+
+    def known_at(self, stamp_ns: int) -> OdometrySample | None:
+        """The odometry at a stamp from the samples up to it only, the last moved on.
+
+        What the controller steers by (`core.final_approach`): unlike `at`, it does not depend
+        on whether a later sample has arrived yet, so the offline replay, which sees the
+        messages in the bag's order, computes what the node computed.
+        """
+        for sample in reversed(self._history):
+            if sample.stamp_ns <= stamp_ns:
+                return self._moved_on(sample, stamp_ns)
+        return self._history[0] if self._history else None
+
+    def _moved_on(self, sample: OdometrySample, stamp_ns: int) -> OdometrySample:
+        """`sample` moved on at its measured speed to `stamp_ns`, for at most EXTRAPOLATE."""
+        h = min((stamp_ns - sample.stamp_ns) * 1e-9, EXTRAPOLATE)
+        pose, ds = roll(sample.pose, sample.v * h, sample.delta, self.wheelbase)
+        return OdometrySample(stamp_ns, pose, sample.distance + ds,
+                              sample.turned + abs(pose.theta - sample.pose.theta),
+                              sample.v, sample.delta)
 
 
 def roll(pose: Pose2D, ds_w: float, delta: float, wheelbase: float) -> tuple[Pose2D, float]:

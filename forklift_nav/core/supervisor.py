@@ -228,7 +228,8 @@ class Supervisor:
         dt = self._interval(now, stamp_ns)
         self._last_pose_time, self._last_stamp_ns = now, stamp_ns
         self._check_feedback(now)
-        if self.pose_check.check(pose, stamp, self.odometry.at(stamp)):
+        odometry = self.odometry.at(stamp)
+        if self.pose_check.check(pose, stamp, odometry):
             self.faults.pop(POSE_CHECK, None)
         else:
             self._raise(POSE_CHECK, self.pose_check.fault or 'pose check: recovering')
@@ -236,7 +237,8 @@ class Supervisor:
             return self._stop(now)
         if self.controller.mode is Mode.STOPPED:
             self._take_over()
-        status = self.controller.step(pose, dt)
+        known = self.odometry.known_at(stamp)
+        status = self.controller.step(pose, dt, None if known is None else known.pose)
         self._last_command_time = now
         if status.nav is not None:
             self._nav = tuple(status.nav)

@@ -75,8 +75,13 @@ class _UnicycleBaseline:
     def _on_goal(self) -> None:
         """Hook for per-goal state."""
 
-    def step(self, pose: Pose2D, dt: float | None = None) -> ControllerStatus:
-        """One sample, like `ConfigurationController.step` (the limits over dt, at most T)."""
+    def step(self, pose: Pose2D, dt: float | None = None,
+             odometry: Pose2D | None = None) -> ControllerStatus:
+        """One sample, like `ConfigurationController.step` (the limits over dt, at most T).
+
+        The peers' laws use no odometry: `odometry` is taken and left alone.
+        """
+        del odometry
         if self.goal is None or self.mode in (Mode.IDLE, Mode.REACHED):
             self.command = DriveCommand(0.0, self.command.delta)
             return ControllerStatus(self.mode, self.command, None, self.direction)

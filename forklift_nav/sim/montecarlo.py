@@ -28,6 +28,7 @@ from forklift_nav.sim.plant import PlantParams, Truck
 from forklift_nav.sim.scenario import make_controller, sample_steps, sample_time, SWITCH_DEADBAND
 
 FEEDBACK_PERIOD = 0.04   # [s] the PLC's feedback frames (docs/plc-protocol.md, PLC-5)
+STANDING = 1e-3          # [m/s] a reached truck slower stands (the PD holds it within 1e-4): done
 
 Case = tuple[tuple[float, float, float], tuple[float, float, float]]
 
@@ -95,39 +96,55 @@ def run_batch(cases: Sequence[Case], *, law: str = 'robust', duration: float = 6
     last_sign = np.zeros(n)
     entered = np.full(n, np.nan)
     reached_at = np.full(n, np.nan)
+    xy_error, yaw_error = _errors(truck, goals)
+    # The trucks still simulated (indices into the cases): a truck that reports reached and
+    # stands is done, its pose and errors final, and leaves the batch (`Truck.select`).
+    active = np.arange(n)
     steps = round(duration / period)
     dt = None                            # since the last sample, as `run_scenario` takes it
     for k in range(steps):
         t_k = sample_time(k, period, rate)
-        xs, ys, thetas = truck.measure()
-        for i, controller in enumerate(controllers):
+        # Python floats: the controllers' scalar math is several times slower on numpy's.
+        xs, ys, thetas = (a.tolist() for a in truck.measure())
+        odom_x, odom_y, odom_theta = (a.tolist() for a in truck.read_odometry())
+        for j, i in enumerate(active.tolist()):
+            controller = controllers[i]
             if supervised:
                 v_d[i], delta_d[i] = supervisors[i].on_pose(
-                    'map', xs[i], ys[i], yaw_to_quaternion(thetas[i]), t_k, round(t_k * 1e9))
+                    'map', xs[j], ys[j], yaw_to_quaternion(thetas[j]), t_k, round(t_k * 1e9))
             elif controller.mode is not Mode.REACHED:   # a reached goal holds its command
-                v_d[i], delta_d[i] = controller.step(Pose2D(xs[i], ys[i], thetas[i]),
-                                                     dt).command
+                v_d[i], delta_d[i] = controller.step(
+                    Pose2D(xs[j], ys[j], thetas[j]), dt,
+                    Pose2D(odom_x[j], odom_y[j], odom_theta[j])).command
             if controller.mode is Mode.REACHED and math.isnan(reached_at[i]):
                 reached_at[i] = round(t_k, 9)     # as `run_scenario` gives it
-        forward = v_d * np.cos(delta_d)
+        forward = v_d[active] * np.cos(delta_d[active])
         sign = np.where(np.abs(forward) < SWITCH_DEADBAND, 0.0, np.sign(forward))
-        switches += (sign != 0) & (last_sign != 0) & (sign != last_sign)
-        last_sign = np.where(sign != 0, sign, last_sign)
+        switches[active] += (sign != 0) & (last_sign[active] != 0) & (sign != last_sign[active])
+        last_sign[active] = np.where(sign != 0, sign, last_sign[active])
         inner = sample_steps(k, period, rate)
         dt = inner / rate
+        v_cmd, delta_cmd = v_d[active], delta_d[active]
         for j in range(1, inner + 1):
             x0, y0 = truck.body.x, truck.body.y
-            truck.step(v_d, delta_d)
-            path += np.hypot(truck.body.x - x0, truck.body.y - y0)
+            truck.step(v_cmd, delta_cmd)
+            path[active] += np.hypot(truck.body.x - x0, truck.body.y - y0)
             if supervised and j % feedback_every == 0:
                 t = t_k + j / rate
-                for i, supervisor in enumerate(supervisors):
-                    _feed(supervisor, truck, i, round(t * 1e9), t)
-        xy_error, yaw_error = _errors(truck, goals)
-        inside = (xy_error <= xy_tolerance) & (yaw_error <= yaw_tolerance)
+                for jj, i in enumerate(active.tolist()):
+                    _feed(supervisors[i], truck, jj, round(t * 1e9), t)
+        xy_error[active], yaw_error[active] = _errors(truck, goals[active])
+        inside = (xy_error[active] <= xy_tolerance) & (yaw_error[active] <= yaw_tolerance)
         now = round(sample_time(k + 1, period, rate), 9)   # as `run_scenario` gives it
-        entered = np.where(inside, np.where(np.isnan(entered), now, entered), np.nan)
-    xy_error, yaw_error = _errors(truck, goals)
+        entered[active] = np.where(inside, np.where(np.isnan(entered[active]), now,
+                                                    entered[active]), np.nan)
+        done = (~np.isnan(reached_at[active]) & (v_cmd == 0.0)
+                & (np.abs(truck.actuators.v) < STANDING))
+        if done.any():
+            truck.select(~done)
+            active = active[~done]
+            if active.size == 0:
+                break
     faults = np.array([s.faults_seen for s in supervisors] if supervised else np.zeros(n),
                       dtype=int)
     reached = np.array([c.mode is Mode.REACHED for c in controllers])

@@ -295,6 +295,12 @@ class PoseNoise:
             u = u.tolist()      # Python floats: the scalar plant stays in `math`
         return tuple(bound * ui for bound, ui in zip(self._bounds, u, strict=True))
 
+    def select(self, keep: np.ndarray) -> None:
+        """Keep the noise of the trucks of a batch where `keep` is True (`Truck.select`)."""
+        self._n = int(np.count_nonzero(keep))
+        if self.bias is not None:
+            self.bias = tuple(b[keep] for b in self.bias)
+
     def apply(self, x: Any, y: Any, theta: Any) -> tuple[Any, Any, Any]:
         """The reading of the true pose (x, y, theta)."""
         dx, dy, dtheta = self.bias if self.bias is not None else self._draw()
@@ -317,6 +323,11 @@ class Truck:
         self.p = params
         self.actuators = Actuators(params, n)
         self.body = Body(params, as_state(x), as_state(y), as_state(theta), slip)
+        # The wheel odometry: O_b dead-reckoned from the encoders, without the slip they cannot
+        # see, from the origin of its `odom` frame (`read_odometry`).
+        origin = (lambda: np.zeros(n)) if batch else float
+        self.odometry = Body(params, origin(), origin(), origin(), slip=False)
+        self._encoders = (self.actuators.wheel_angle, self.actuators.delta)
         # Built (and the model checked) even without noise: a bad name fails alike either way.
         self.pose_noise = PoseNoise(params, noise_model, seed, n)
         self.noise = noise
@@ -327,6 +338,35 @@ class Truck:
     def pose(self) -> tuple[Any, Any, Any]:
         """True pose (x, y, theta) of O_b; theta is not wrapped."""
         return self.body.x, self.body.y, self.body.theta
+
+    def select(self, keep: np.ndarray) -> None:
+        """Keep only the trucks of a batch where `keep` is True (the others are done).
+
+        The noise of the trucks kept goes on from the same generator, drawn for fewer trucks.
+        """
+        for part, names in ((self.actuators, ('v', 'delta', 'delta_rate', 'wheel_angle',
+                                              '_v_prev', '_delta_prev', 'u_v', 'u_delta')),
+                            (self.body, ('x', 'y', 'theta')),
+                            (self.odometry, ('x', 'y', 'theta'))):
+            for name in names:
+                setattr(part, name, getattr(part, name)[keep])
+        self._encoders = tuple(a[keep] for a in self._encoders)
+        self.pose_noise.select(keep)
+        self.n = int(np.count_nonzero(keep))
+
+    def read_odometry(self) -> tuple[Any, Any, Any]:
+        """The wheel odometry's pose (x, y, theta) of O_b in its `odom` frame, now.
+
+        Integrated from the encoders since the last read as `core.odometry.WheelOdometry`
+        does from `drive_feedback`: the wheel's roll r_r d_phi at the mean steering angle,
+        by (16)-(18) (`Body.advance` over one unit of time with that roll as the speed).
+        """
+        a = self.actuators
+        wheel_angle, delta = self._encoders
+        self.odometry.advance(self.p.wheel_radius * (a.wheel_angle - wheel_angle),
+                              0.5 * (delta + a.delta), 1.0)
+        self._encoders = (a.wheel_angle, a.delta)
+        return self.odometry.x, self.odometry.y, self.odometry.theta
 
     def step(self, v_d: Any, delta_d: Any) -> None:
         """Advance one PLC period with the set points held."""

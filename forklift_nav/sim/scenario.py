@@ -144,7 +144,7 @@ def run_scenario(start: Sequence[float], goal: Sequence[float], *, duration: flo
     for k in range(round(duration / period)):
         t = sample_time(k, period, rate)
         measured = Pose2D(*truck.measure())
-        status = controller.step(measured, dt)
+        status = controller.step(measured, dt, Pose2D(*truck.read_odometry()))
         if status.mode is Mode.REACHED and time_to_reached is None:
             time_to_reached = round(t, 9)
         v_d, delta_d = status.command

@@ -1,4 +1,6 @@
-"""Figures like the paper's Figs. 6-13: the path, position and heading, v_d and delta_d over time.
+"""Figures like the paper's Figs. 6-21: the path, position and heading, v_d and delta_d over time.
+
+`paper_figure` draws one setup per row beside the paper's numbers; `runs_figure` overlays runs.
 
 matplotlib is imported only here, with the Agg backend, so nothing else needs a display.
 """
@@ -7,6 +9,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 import math
 from pathlib import Path
+import textwrap
 from typing import TYPE_CHECKING
 
 import matplotlib
@@ -14,8 +17,9 @@ import matplotlib
 matplotlib.use('Agg')
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
-from matplotlib.patches import Patch
+from matplotlib.patches import Patch, Rectangle
 import matplotlib.pyplot as plt
+import numpy as np
 
 from forklift_nav.core.controller import Mode
 from forklift_nav.sim.scenario import ScenarioResult, Trace
@@ -27,6 +31,17 @@ Pose = tuple[float, float, float]
 LENGTH, WIDTH = 1.3, 0.9     # drawn truck outline [m]: O_b to drive wheel, track
 FORMATS = ('.png', '.svg', '.pdf')
 TIME_LABEL = 't [s] from the goal'
+# paper_figure: v and delta within the truck's physical range, so that a chattering law (the
+# paper's truck allows 10 m/s) does not flatten the rest.
+V_SHOWN = 2.0                 # [m/s], above the real truck's 1.5 m/s
+DELTA_SHOWN = 1.6581          # [rad], the steering's mechanical stop (95 deg)
+ZOOM = 0.5                    # [m] half-width of the zoom around the goal
+ROW_HEIGHT, FIGURE_WIDTH = 3.2, 16.0   # [in]
+HEADER_CHARS = 34             # a line of a row's header text
+SNAPSHOT_STYLE = {'color': 'C3', 'ls': ':', 'lw': 1.2}
+COLUMNS = ('', 'path of O_b\ntruck: start grey, snapshot red', f'last {ZOOM:g} m to the goal',
+           'position error', 'heading error', 'drive-wheel speed v_d', 'steering angle delta_d')
+COLUMN_WIDTHS = (1.6, 2.4, 2.0, 2.5, 2.5, 2.5, 2.5)
 # A pale colour for each controller mode's band (driving blue, reached green, a fault red).
 MODE_COLORS = {Mode.IDLE: '#eeeeee', Mode.STARTING: '#fff3b0', Mode.FORWARD: '#c6dbef',
                Mode.BACKWARD: '#9ecae1', Mode.ESCAPING: '#dadaeb', Mode.HOLDING: '#fdd0a2',
@@ -57,6 +72,16 @@ def mode_segments(t: Sequence[float], modes: Sequence[str]) -> list[tuple[float,
 
 def _mode_color(mode: str) -> str:
     return next((c for m, c in MODE_COLORS.items() if m.value == mode), '#bdbdbd')
+
+
+def _shade_modes(axes: Sequence[plt.Axes], trace: Trace) -> dict[str, Patch]:
+    """Shade each controller mode's span behind the time panels; the legend patch per mode."""
+    shown: dict[str, Patch] = {}
+    for start, end, mode in mode_segments(trace.t, trace.mode):
+        for ax in axes:
+            ax.axvspan(start, end, color=_mode_color(mode), alpha=0.5, lw=0, zorder=0)
+        shown.setdefault(mode, Patch(color=_mode_color(mode), alpha=0.5, label=mode))
+    return shown
 
 
 def runs_figure(runs: Sequence[tuple[str, Trace, Pose]], goal: Pose, title: str = '') -> Figure:
@@ -95,12 +120,7 @@ def runs_figure(runs: Sequence[tuple[str, Trace, Pose]], goal: Pose, title: str 
                            for ls, name in zip(('-', '--'), names, strict=False)],
                   fontsize=7, loc='upper right')
     if len(runs) == 1 and runs[0][1].mode:
-        trace = runs[0][1]
-        shown: dict[str, Patch] = {}
-        for start, end, mode in mode_segments(trace.t, trace.mode):
-            for ax in timed:
-                ax.axvspan(start, end, color=_mode_color(mode), alpha=0.5, lw=0, zorder=0)
-            shown.setdefault(mode, Patch(color=_mode_color(mode), alpha=0.5, label=mode))
+        shown = _shade_modes(timed, runs[0][1])
         fig.legend(handles=list(shown.values()), loc='lower center', ncol=len(shown),
                    fontsize=8, title='controller mode', title_fontsize=8)
     gx, gy, _ = goal
@@ -117,6 +137,139 @@ def runs_figure(runs: Sequence[tuple[str, Trace, Pose]], goal: Pose, title: str 
     if title:
         fig.suptitle(title)
     fig.tight_layout(rect=(0, 0.04, 1, 1))
+    return fig
+
+
+def _clip(ax: plt.Axes, name: str, values: Sequence[float], limit: float, unit: str) -> None:
+    """Show +-limit on ax; if the signal goes beyond it, say so and how far in a note on top."""
+    ax.set_ylim(-1.08 * limit, 1.08 * limit)
+    peak = float(np.max(np.abs(values), initial=0.0))
+    if peak > limit:
+        ax.text(0.98, 0.97, f'clipped: |{name}| {peak:.3g} {unit}', transform=ax.transAxes,
+                ha='right', va='top', color='C3', fontsize=6, zorder=5, in_layout=False,
+                bbox={'fc': 'white', 'ec': 'C3', 'lw': 0.5, 'alpha': 0.9})
+
+
+def _heading_error(t: Sequence[float], theta: Sequence[float],
+                   goal: float) -> tuple[np.ndarray, np.ndarray]:
+    """The heading error wrapped to [-pi, pi], broken (NaN) where it wraps, not drawn across."""
+    error = np.remainder(np.asarray(theta) - goal + math.pi, 2 * math.pi) - math.pi
+    wraps = np.flatnonzero(np.abs(np.diff(error)) > math.pi) + 1
+    return np.insert(np.asarray(t, float), wraps, np.nan), np.insert(error, wraps, np.nan)
+
+
+def _row_text(result: ScenarioResult, snapshot: float, paper: str) -> str:
+    """A setup's header: its pose at the paper's snapshot beside the paper's, and how it ends."""
+    def pose(p: Sequence[float]) -> str:
+        return f'({p[0]:.3f}, {p[1]:.3f}, {math.remainder(p[2], 2 * math.pi):.3f})'
+
+    def when(t: float | None) -> str:
+        return 'never' if t is None else f'{t:.1f} s'
+
+    return '\n'.join([f'at {snapshot:g} s: {pose(result.pose_at(snapshot))}',
+                      textwrap.fill(f'paper: {paper}', HEADER_CHARS),
+                      f'at the end: {pose(result.final_pose)}',
+                      f'within tolerance from: {when(result.time_to_within_tolerance)}',
+                      f'reached at: {when(result.time_to_reached)}'])
+
+
+def _path_panels(ax_xy: plt.Axes, ax_zoom: plt.Axes, result: ScenarioResult,
+                 snapshot: float) -> None:
+    """The whole path with the truck at the start and at the snapshot; the last ZOOM m of it."""
+    trace, (gx, gy, _) = result.trace, result.goal
+    at = result.pose_at(snapshot)
+    for ax in (ax_xy, ax_zoom):
+        ax.plot([p[0] for p in trace.true_pose], [p[1] for p in trace.true_pose],
+                color='C0', lw=0.9)
+        ax.plot([gx], [gy], 'k*', ms=9, zorder=3)
+        ax.plot([at[0]], [at[1]], 'o', color='C3', ms=4, zorder=3)
+        ax.set(xlabel='x [m]', ylabel='y [m]')
+        ax.grid(True, lw=0.3)
+    _draw_truck(ax_xy, *trace.true_pose[0], '#969696')
+    _draw_truck(ax_xy, *at, 'C3')
+    ax_xy.add_patch(Rectangle((gx - ZOOM, gy - ZOOM), 2 * ZOOM, 2 * ZOOM, fill=False,
+                              ls='--', lw=0.6, ec='k'))
+    ax_xy.set_aspect('equal', adjustable='datalim')
+    ax_zoom.plot([result.final_pose[0]], [result.final_pose[1]], 'kx', ms=6, zorder=3)
+    ax_zoom.set(xlim=(gx - ZOOM, gx + ZOOM), ylim=(gy - ZOOM, gy + ZOOM))
+    ax_zoom.set_aspect('equal', adjustable='box')
+
+
+def _time_panels(axes: Sequence[plt.Axes], trace: Trace, goal: Pose, snapshot: float) -> None:
+    """Position errors, heading error, v_d and delta_d over time; the snapshot dotted."""
+    ax_pos, ax_theta, ax_v, ax_delta = axes
+    x, y, theta = (np.array(a) for a in zip(*trace.true_pose, strict=True))
+    ax_pos.plot(trace.t, x - goal[0], color='C0', lw=0.9)
+    ax_pos.plot(trace.t, y - goal[1], color='C1', lw=0.9)
+    ax_pos.set_ylabel('[m]')
+    ax_theta.plot(*_heading_error(trace.t, theta, goal[2]), color='C2', lw=0.9)
+    ax_theta.set(ylabel='[rad]', ylim=(-1.08 * math.pi, 1.08 * math.pi),
+                 yticks=np.linspace(-math.pi, math.pi, 5),
+                 yticklabels=['-pi', '-pi/2', '0', 'pi/2', 'pi'])
+    for ax, name, command, limit, unit in ((ax_v, 'v_d', trace.v_d, V_SHOWN, 'm/s'),
+                                           (ax_delta, 'delta_d', trace.delta_d, DELTA_SHOWN,
+                                            'rad')):
+        ax.plot(trace.t, command, color='k', lw=0.8)
+        ax.set_ylabel(f'[{unit}]')
+        _clip(ax, name, command, limit, unit)
+    for ax in axes:
+        ax.axvline(snapshot, **SNAPSHOT_STYLE)
+        ax.grid(True, lw=0.3)
+
+
+def paper_figure(runs: Sequence[tuple[str, ScenarioResult]], *, snapshot: float, paper: str,
+                 title: str = '') -> Figure:
+    """One row per recorded run (label, result), drawn as the paper's figures are.
+
+    Columns: the setup's pose at the paper's `snapshot` time [s] beside the paper's numbers
+    (`paper`, as text); the path with the truck at the start and at the snapshot; the last
+    ZOOM m around the goal; x and y errors, the heading error, v_d and delta_d over time,
+    with the controller's modes shaded. A dotted line marks the snapshot in every time panel;
+    v_d and delta_d are shown within the truck's physical range, and a panel says what it
+    clips. Time panels share one scale per column, so the rows compare.
+    """
+    if any(result.trace is None for _, result in runs):
+        raise ValueError('paper_figure needs runs recorded with record=True')
+    with plt.rc_context({'font.size': 7, 'axes.titlesize': 7, 'axes.labelsize': 7}):
+        fig = plt.figure(figsize=(FIGURE_WIDTH, ROW_HEIGHT * len(runs) + 0.9),
+                         layout='constrained')
+        grid = fig.add_gridspec(len(runs), len(COLUMNS), width_ratios=COLUMN_WIDTHS)
+        axes = [[fig.add_subplot(grid[row, k]) for k in range(len(COLUMNS))]
+                for row in range(len(runs))]
+        modes: dict[str, Patch] = {}
+        for row, (label, result) in enumerate(runs):
+            head, ax_xy, ax_zoom, *timed = axes[row]
+            for k, ax in enumerate(timed, start=3):
+                if ax is not axes[0][3]:
+                    ax.sharex(axes[0][3])
+                if row:
+                    ax.sharey(axes[0][k])
+                ax.tick_params(labelbottom=row == len(runs) - 1)
+            head.axis('off')
+            head.text(0.0, 1.0, label, fontweight='bold', va='top', transform=head.transAxes)
+            head.text(0.0, 0.86, _row_text(result, snapshot, paper), va='top',
+                      family='monospace', fontsize=6, transform=head.transAxes, in_layout=False,
+                      bbox={'fc': '#f7f7f7', 'ec': '#bdbdbd', 'lw': 0.5})
+            _path_panels(ax_xy, ax_zoom, result, snapshot)
+            _time_panels(timed, result.trace, result.goal, snapshot)
+            if result.trace.mode:
+                modes |= _shade_modes(timed, result.trace)
+        for ax, name in zip(axes[0], COLUMNS, strict=True):
+            ax.set_title(name, loc='left')
+        for ax in axes[-1][3:]:
+            ax.set_xlabel('t [s]')
+        lines = [Line2D([], [], color='C0', label='x - x_g'),
+                 Line2D([], [], color='C1', label='y - y_g'),
+                 Line2D([], [], color='C2', label='theta - theta_g, wrapped'),
+                 Line2D([], [], color='k', lw=0.8, label='v_d, delta_d (commands)'),
+                 Line2D([], [], **SNAPSHOT_STYLE, label=f"paper's snapshot, {snapshot:g} s"),
+                 Line2D([], [], color='C3', marker='o', ls='', ms=4, label='pose then'),
+                 Line2D([], [], color='k', marker='x', ls='', ms=6, label='final pose'),
+                 Line2D([], [], color='k', marker='*', ls='', ms=8, label='goal')]
+        fig.legend(handles=lines + list(modes.values()), loc='outside lower center',
+                   ncol=len(lines) + len(modes), fontsize=6, frameon=False)
+        if title:
+            fig.suptitle(title, fontsize=9)
     return fig
 
 

@@ -186,3 +186,31 @@ def test_a_drive_without_progress_falls_back_to_the_final_approach_moves():
     assert modes[timeout - 2] is Mode.FORWARD
     assert Mode.HOLDING in modes[timeout:]
     assert Mode.ALIGNING in modes[timeout:]          # far away, yet no Remark-4 drive again
+
+
+def test_a_tolerance_the_noise_cannot_support_is_refused_with_what_it_can():
+    with pytest.raises(ValueError, match=r'xy_tolerance 0.001 m needs \d+ standing fixes .* '
+                       r'supports xy_tolerance >= 0.004\d m'):
+        controller(xy_tolerance=0.001)
+    with pytest.raises(ValueError, match='supports yaw_tolerance >='):
+        controller(yaw_tolerance=0.0001)
+    controller(xy_tolerance=0.001, final_radius=0.0)  # the laws alone decide nothing by it
+
+
+@pytest.mark.parametrize('seed', range(2))
+@pytest.mark.parametrize('start', [(0.0, 0.0, 0.5 * math.pi), (0.3, 0.1, 3.0),
+                                   (-0.2, 0.35, -1.5), (0.02, -0.01, 0.1)])
+def test_a_5_mm_2_mrad_dock_ends_inside_and_no_move_leaves_it_further(start, seed):
+    """(0, 0, pi/2) is the case that hunted for 20 s and ended 0.10 rad off."""
+    result = run_scenario(start, (0.0, 0.0, 0.0), duration=40.0, seed=seed,
+                          xy_tolerance=0.005, yaw_tolerance=0.002, record=True)
+    assert result.reached and result.time_to_reached < 30.0
+    assert result.final_xy_error <= 0.005 and result.final_yaw_error <= 0.002
+    trace = result.trace
+    error = [math.hypot(x, y) for x, y, _ in trace.true_pose]
+    moves = [k for k in range(1, len(trace.mode)) if trace.mode[k] == 'approaching'
+             and trace.mode[k - 1] != 'approaching']
+    assert moves or math.hypot(*start[:2]) < 0.005
+    for k in moves:                       # each move ends no further than it began (+ noise)
+        end = next(j for j in range(k, len(trace.mode)) if trace.mode[j] != 'approaching')
+        assert error[end] <= error[k] + 0.001, (trace.t[k], error[k], error[end])

@@ -74,3 +74,15 @@ def test_the_history_is_bounded() -> None:
 def test_relative_and_compose_are_inverse() -> None:
     a, b = Pose2D(1.0, -2.0, 0.7), Pose2D(-0.5, 3.0, -2.0)
     assert compose(a, relative(a, b)) == pytest.approx(b)
+
+
+def test_what_the_controller_steers_by_does_not_wait_for_later_samples():
+    """`known_at` gives the same before and after a later sample arrives; `at` may not."""
+    odometry = WheelOdometry(1.3)
+    for k in range(5):
+        odometry.update(DriveState(1.0, 0.2, 0.0, k * 0.04 / 0.15), 0.15, round(k * 0.04e9))
+    stamp = round(0.18e9)                      # between the 5th sample and a 6th to come
+    before = odometry.known_at(stamp)
+    odometry.update(DriveState(0.5, -0.2, 0.0, 0.2 / 0.15 + 0.02), 0.15, round(0.2e9))
+    assert odometry.known_at(stamp) == before
+    assert odometry.at(stamp) != before

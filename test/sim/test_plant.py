@@ -166,3 +166,44 @@ def test_a_batch_steps_exactly_like_single_trucks():
         batch.step(v_d, delta_d)
     for k, truck in enumerate(singles):
         assert np.allclose([a[k] for a in batch.pose], truck.pose, atol=1e-12)
+
+
+def test_the_wheel_odometry_reads_the_encoders_without_the_slip():
+    """Read once per sample, as the simulations read it: the heading follows, the path not."""
+    truck = Truck(P, (2.0, 1.0, 0.5), noise=False)
+    odometry = truck.read_odometry()
+    for k in range(32):                        # 4 s: 2 s straight, then 2 s on an arc
+        for _ in range(12 + k % 2):
+            truck.step(0.5, 0.0 if k < 16 else 0.4)
+        odometry = truck.read_odometry()
+        if k == 15:
+            true = np.array(truck.pose) - (2.0, 1.0, 0.5)
+            assert odometry[0] == pytest.approx(math.hypot(true[0], true[1]), rel=1e-3)
+            assert odometry[1] == pytest.approx(0.0, abs=1e-6) and odometry[2] == 0.0
+            straight = np.array(odometry)
+    x, y, theta = odometry                     # in its own frame, from its own origin
+    assert theta == pytest.approx(truck.pose[2] - 0.5, abs=0.005)   # the heading has no slip
+    # On the arc the true O_b slips outwards by 0.1 rad; the odometry cannot see it.
+    true = np.array(truck.pose[:2]) - (2.0, 1.0)
+    c, s = math.cos(-0.5), math.sin(-0.5)
+    true_in_odom = (c * true[0] - s * true[1], s * true[0] + c * true[1])
+    assert math.hypot(x - true_in_odom[0], y - true_in_odom[1]) > 0.05
+    assert math.hypot(x - straight[0], y - straight[1]) == pytest.approx(
+        math.hypot(true_in_odom[0] - straight[0], true_in_odom[1] - straight[1]), rel=0.02)
+
+
+def test_a_batch_keeps_the_trucks_it_selects_as_they_were():
+    starts = (np.array([0.0, 1.0, 2.0]), np.array([0.0, -1.0, 2.0]), np.array([0.0, 2.0, -1.0]))
+    batch = Truck(P, starts, noise_model='bias', seed=3)
+    for _ in range(50):
+        batch.step(np.array([1.0, -0.5, 0.2]), np.array([0.3, -1.2, 1.5]))
+    before = [a.copy() for a in batch.pose]
+    bias = [b.copy() for b in batch.pose_noise.bias]
+    keep = np.array([True, False, True])
+    batch.select(keep)
+    assert batch.n == 2
+    assert all(np.array_equal(a, b[keep]) for a, b in zip(batch.pose, before, strict=True))
+    assert all(np.array_equal(a, b[keep]) for a, b in
+               zip(batch.pose_noise.bias, bias, strict=True))
+    batch.step(np.array([1.0, 0.2]), np.array([0.3, 1.5]))     # and steps on with two
+    assert batch.measure()[0].shape == (2,)

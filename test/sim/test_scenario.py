@@ -51,7 +51,7 @@ def test_with_a_bias_the_papers_laws_end_at_minus_the_offset(law):
 def test_the_two_times_to_the_goal_and_the_mode_times_agree_with_the_trace():
     result = run_scenario((3.0, 3.0, 0.0), (0.0, 0.0, 0.0), duration=40.0, record=True)
     cfg = make_controller('robust').config
-    trace, period = result.trace, cfg.gains.period
+    trace = result.trace
     first_reached = trace.mode.index('reached')
     assert result.reached and result.time_to_reached == pytest.approx(trace.t[first_reached])
     # The true pose after each period (the next sample) is inside from the last entry on.
@@ -59,7 +59,7 @@ def test_the_two_times_to_the_goal_and_the_mode_times_agree_with_the_trace():
               and abs(math.remainder(th, 2 * math.pi)) <= cfg.yaw_tolerance
               for x, y, th in trace.true_pose[1:]]
     last_entry = next(k for k in range(len(inside), 0, -1) if not inside[k - 1])
-    assert result.time_to_within_tolerance == pytest.approx((last_entry + 1) * period)
+    assert result.time_to_within_tolerance == pytest.approx(trace.t[last_entry + 1])
     assert result.time_to_within_tolerance < result.time_to_reached   # settle_time and more
     assert sum(result.mode_times.values()) == pytest.approx(40.0)
     assert result.mode_times['reached'] == pytest.approx(40.0 - result.time_to_reached)

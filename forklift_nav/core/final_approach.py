@@ -1,0 +1,204 @@
+"""The final approach of `core.controller.ConfigurationController`: measured moves to dock.
+
+Within `final_radius` of the goal position the bearing to the goal, hence alpha and phi,
+carries the position noise divided by rho (0.014 m / 0.1 m = 0.14 rad), and the laws, whose
+steering gain on alpha' is k_v2 l, would turn it into steering noise. So the truck stands and
+fuses fixes into a `core.pose_estimate.PoseEstimate` until its bound decides (`_decide`), then
+moves in steps the wheel odometry measures: a turn in place to face the goal point if it is
+to the side, a straight drive to it (chained on without a stop: the odometry carries the
+estimate), a stand, and a turn in place to the goal heading (the rho = 0 case of Remarks 1
+and 4; it does not move O_b). `FinalApproach` holds these steps; the controller mixes it in.
+Plain Python, no ROS.
+"""
+from __future__ import annotations
+
+import math
+
+from forklift_nav.core.control_laws import DriveCommand, turn_in_place
+from forklift_nav.core.geometry import Pose2D, relative, wrap_angle
+from forklift_nav.core.modes import Mode
+from forklift_nav.core.navigation import FORWARD, navigation_variables, NavigationVariables
+from forklift_nav.core.pose_estimate import DRIFT_PER_METRE, Z_XY
+
+# The final approach drives straight to the goal point when it is within ON_AXIS of the
+# truck's axis, else first turns in place to face it, to within ON_AXIS at the goal point: an
+# arc would turn the truck as it rolls, and the slip of Section 5.1 (0.1 rad whenever it turns)
+# would put O_b centimetres off what the wheels measure. The drive ends within DONE of the
+# point. O_b stands when it moved less than STILL over the last period. The wheel rolls only
+# once its steering command has stood STEER_SETTLE periods at the angle of the move: the PLC's
+# PD follows with a lag, and a wheel not yet across (or not yet straight) moves O_b on a curve,
+# where it slips.
+ON_AXIS = 0.25               # of xy_tolerance
+FACING = 0.02                # [rad] at most: the turn's speed there, k_theta l FACING, is low
+DONE = 5e-4                  # [m]
+STILL = 5e-4                 # [m]
+STEER_SETTLE = 1
+
+
+class FinalApproach:
+    """The final approach's steps, on the state of the `ConfigurationController` they serve."""
+
+    def _hold(self) -> None:
+        """Stop and measure anew: the laws' drive ended, or a truck far off came back."""
+        self._estimate.reset()
+        self._stand(Mode.HOLDING)
+
+    def _stand(self, mode: Mode) -> None:
+        """Stand and measure, after a move of O_b (HOLDING) or a turn in place (SETTLING).
+
+        The fixes since O_b last moved (`_stand_fixes`) all measure the same position: a
+        turn in place does not restart that count, only the count in this mode (`_fixes_here`).
+        """
+        if mode is Mode.HOLDING:
+            self._stand_fixes = 0
+        self.mode, self._fixes_here = mode, 0
+
+    def _final_approach(self, pose: Pose2D, motion: Pose2D) -> DriveCommand:
+        """One step of holding, aligning, approaching, turning or settling."""
+        self._estimate.carry(motion)
+        if math.hypot(motion.x, motion.y) < STILL:       # O_b stood: standing or turning
+            self._estimate.fuse(pose)
+            self._stand_fixes += 1
+            self._fixes_here += 1
+        if self.mode in (Mode.HOLDING, Mode.SETTLING):
+            self._decide()
+        if self.mode in (Mode.ALIGNING, Mode.TURNING):
+            return self._turn()
+        if self.mode is Mode.APPROACHING:
+            return self._approach()
+        return DriveCommand(0.0, self.command.delta)
+
+    def _decide(self) -> None:
+        """Standing: reached, a turn, a move, the laws again, or more fixes first.
+
+        The estimate's bound b decides (`core.pose_estimate`): within the tolerance when
+        error + b <= tolerance; outside by more than a move would leave when
+        error (1 - Z drift) > 2 b, since the truth is then further than b from the goal and a
+        move leaves it within b plus the move's drift. In between, more fixes decide; after
+        `max_fixes` the bound is a third of the tolerance, where one of the two always holds.
+        So no move is made that may leave the truck further from the goal than it was. While
+        the position is undecided, a heading clearly off is turned already: a turn in place
+        does not move O_b, and its fixes count for the position too.
+        """
+        cfg, estimate = self.config, self._estimate
+        if estimate.pose is None or not self._looks():
+            return
+        held, last_call = estimate.pose, self._stand_fixes >= cfg.max_fixes
+        nav = navigation_variables(held, self.goal)
+        if not self._forced and nav.rho > 1.5 * max(cfg.final_radius,
+                                                      cfg.xy_tolerance):     # Remark 4
+            self._direction_pending = True
+            self.mode = Mode.STARTING
+            return
+        bound = estimate.bound_xy
+        inside = nav.rho + bound <= cfg.xy_tolerance
+        if not inside and (last_call or nav.rho * (1.0 - Z_XY * DRIFT_PER_METRE) > 2.0 * bound):
+            self._move(held, nav)
+            return
+        heading_error = abs(wrap_angle(self.goal.theta - held.theta))
+        bound = estimate.bound_theta
+        if heading_error + bound <= cfg.yaw_tolerance:
+            if inside and self.mode is Mode.SETTLING:
+                self.mode = Mode.REACHED
+            elif inside:
+                self._stand(Mode.SETTLING)
+        elif last_call or heading_error > 2.0 * bound:
+            self._turn_to(self.goal.theta, Mode.TURNING)
+
+    def _looks(self) -> bool:
+        """Whether a stand decides now: first look, each doubling of the fixes, last call.
+
+        The first look in this mode, then each time the fixes since O_b moved double: a few
+        looks, each a test at the bounds' 1e-4 (`core.pose_estimate`). The first comes
+        after `hold_samples` fixes, or after `settle_time` when settling after a turn.
+        """
+        cfg, n = self.config, self._stand_fixes
+        least = cfg.hold_samples if self.mode is Mode.HOLDING else max(
+            cfg.hold_samples, round(cfg.settle_time / cfg.gains.period))
+        if self._fixes_here < least:
+            return False
+        doubling = n % cfg.hold_samples == 0 and (k := n // cfg.hold_samples) & (k - 1) == 0
+        return self._fixes_here == least or doubling or n >= cfg.max_fixes
+
+    def _move(self, held: Pose2D, nav: NavigationVariables) -> None:
+        """To the goal point: straight, after a turn in place to face it if it is to the side."""
+        across = nav.rho * math.sin(nav.alpha)     # goal in the body frame of the estimate
+        self._approach_direction = -FORWARD if abs(nav.alpha) > 0.5 * math.pi else FORWARD
+        if abs(across) <= ON_AXIS * self.config.xy_tolerance:
+            self.mode = Mode.APPROACHING
+            return
+        self._turn_to(self._facing(), Mode.ALIGNING)
+
+    def _facing(self) -> float:
+        """The heading that faces the goal point from the estimate (backs onto it backward)."""
+        held = self._estimate.pose
+        bearing = math.atan2(self.goal.y - held.y, self.goal.x - held.x)
+        return wrap_angle(bearing + (math.pi if self._approach_direction != FORWARD else 0.0))
+
+    def _facing_tolerance(self) -> float:
+        """[rad] a heading off the goal point by this passes it within ON_AXIS tolerance."""
+        rho = math.hypot(self.goal.x - self._estimate.pose.x, self.goal.y - self._estimate.pose.y)
+        return min(FACING, ON_AXIS * self.config.xy_tolerance / max(rho, 1e-6))
+
+    def _turn(self) -> DriveCommand:
+        """Turn in place to `_target` (a heading), closed loop on the estimate's heading.
+
+        Facing the goal point, the target follows the estimate: the fixes fused while O_b
+        stands in the turn sharpen the bearing the straight drive then takes.
+        """
+        cfg = self.config
+        if self.mode is Mode.ALIGNING:
+            self._target = self._facing()
+        error = wrap_angle(self._target - self._estimate.pose.theta)
+        done = (0.25 * cfg.yaw_tolerance if self.mode is Mode.TURNING
+                else self._facing_tolerance())
+        if abs(error) <= done:
+            if self.mode is Mode.TURNING:
+                self._stand(Mode.SETTLING)
+                return DriveCommand(0.0, self.command.delta)
+            self.mode = Mode.APPROACHING     # chains on: the odometry carries the estimate
+            return self._approach()
+        # The wheel rolls l |error| on its circle: it brakes in time as on a straight drive.
+        k_theta = min(cfg.gains.k_theta, cfg.limits.turn_rate_max / abs(error),
+                      self._braking_speed(cfg.wheelbase * abs(error))
+                      / (cfg.wheelbase * abs(error)))
+        return self._steer_first(turn_in_place(error, k_theta, cfg.wheelbase,
+                                               self.command.delta))
+
+    def _braking_speed(self, distance: float) -> float:
+        """The largest wheel speed from which the truck stops within `distance` [m] of roll.
+
+        Held for the coming period (v T), then brought down by a_max T a period, with the
+        PLC's PD half a period behind: about 1.5 v T + v^2 / (2 a_max) of roll in all.
+        """
+        cfg = self.config
+        a, period = cfg.limits.a_max, cfg.gains.period
+        return a * (math.sqrt((1.5 * period) ** 2 + 2.0 * distance / a) - 1.5 * period)
+
+    def _steer_first(self, wanted: DriveCommand) -> DriveCommand:
+        """`wanted` once the wheel stands at its angle (STEER_SETTLE); until then, steer only.
+
+        A wheel still rolling stops first: steered as it rolls, it would move O_b on a curve.
+        """
+        if abs(wanted.delta - self.command.delta) > 0.01:
+            self._steered = 0
+            if self.command.v != 0.0:
+                return DriveCommand(0.0, self.command.delta)
+        else:
+            self._steered += 1
+        if self._steered < STEER_SETTLE:
+            return DriveCommand(0.0, wanted.delta)
+        return wanted
+
+    def _approach(self) -> DriveCommand:
+        """Drive straight to abeam the goal point, closed loop on the carried estimate."""
+        cfg = self.config
+        remaining = relative(self._estimate.pose, Pose2D(self.goal.x, self.goal.y, 0.0)).x
+        if abs(remaining) < DONE or remaining * self._approach_direction <= 0.0:
+            self._stand(Mode.HOLDING)
+            return DriveCommand(0.0, self.command.delta)
+        speed = min(cfg.approach_speed, self._braking_speed(abs(remaining)))
+        return self._steer_first(DriveCommand(math.copysign(speed, remaining), 0.0))
+
+    def _turn_to(self, heading: float, mode: Mode) -> None:
+        self.mode, self._target = mode, heading
