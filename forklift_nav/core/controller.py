@@ -177,6 +177,7 @@ class ConfigurationController(FinalApproach):
         self._forced = False    # final approach entered by the progress watchdog
         self._target = 0.0      # heading to turn to in the final approach
         self._approach_direction = FORWARD
+        self._along_goal = False    # the move turns to the goal heading and drives along it
         self._estimate = PoseEstimate(config.sigma_xy, config.sigma_theta)
         self._stand_fixes = 0   # fixes fused since O_b last moved
         self._fixes_here = 0    # fixes fused in the present stand or settle

@@ -29,6 +29,10 @@ from forklift_nav.core.pose_estimate import DRIFT_PER_METRE, Z_XY
 # PD follows with a lag, and a wheel not yet across (or not yet straight) moves O_b on a curve,
 # where it slips.
 ON_AXIS = 0.25               # of xy_tolerance
+# A drive along the goal's axis is taken when it ends within AXIS_SHARE of the tolerance by
+# the estimate: the rest is left for what averaging cannot see, a bias of the fixes (a
+# reflector map surveyed 1 cm off; the `bias` noise reading lost 2 of 200 runs at 1.0).
+AXIS_SHARE = 0.5
 FACING = 0.02                # [rad] at most: the turn's speed there, k_theta l FACING, is low
 DONE = 5e-4                  # [m]
 STILL = 5e-4                 # [m]
@@ -121,13 +125,32 @@ class FinalApproach:
         return self._fixes_here == least or doubling or n >= cfg.max_fixes
 
     def _move(self, held: Pose2D, nav: NavigationVariables) -> None:
-        """To the goal point: straight, after a turn in place to face it if it is to the side."""
+        """To the goal point: straight, after a turn in place to face it if it is to the side.
+
+        The laws bring the truck near the goal's axis (1.7 cm off in the median Monte Carlo
+        run, 0.09 rad off its heading): when it is within AXIS_SHARE of the tolerance of that
+        axis, the truck turns to the goal heading first, and if the fixes of the turn confirm
+        it, drives along the axis: the one turn in place it needs anyway is then the only
+        one. Otherwise the turn goes on to face the goal point.
+        """
+        cfg = self.config
+        local = relative(self.goal, held)          # the truck in the goal's frame
+        self._along_goal = abs(local.y) <= AXIS_SHARE * cfg.xy_tolerance   # confirmed later
+        if self._along_goal:
+            self._approach_direction = FORWARD if local.x < 0.0 else -FORWARD
+            self._turn_to(self.goal.theta, Mode.ALIGNING)
+            return
         across = nav.rho * math.sin(nav.alpha)     # goal in the body frame of the estimate
         self._approach_direction = -FORWARD if abs(nav.alpha) > 0.5 * math.pi else FORWARD
-        if abs(across) <= ON_AXIS * self.config.xy_tolerance:
+        if abs(across) <= ON_AXIS * cfg.xy_tolerance:
             self.mode = Mode.APPROACHING
             return
         self._turn_to(self._facing(), Mode.ALIGNING)
+
+    def _inside_along_goal(self) -> bool:
+        """Whether a drive along the goal's axis ends within AXIS_SHARE of the tolerance."""
+        lateral = relative(self.goal, self._estimate.pose).y
+        return abs(lateral) + self._estimate.bound_xy <= AXIS_SHARE * self.config.xy_tolerance
 
     def _facing(self) -> float:
         """The heading that faces the goal point from the estimate (backs onto it backward)."""
@@ -147,15 +170,18 @@ class FinalApproach:
         stands in the turn sharpen the bearing the straight drive then takes.
         """
         cfg = self.config
-        if self.mode is Mode.ALIGNING:
+        final = self.mode is Mode.TURNING or self._along_goal     # to the goal heading
+        if not final:
             self._target = self._facing()
         error = wrap_angle(self._target - self._estimate.pose.theta)
-        done = (0.25 * cfg.yaw_tolerance if self.mode is Mode.TURNING
-                else self._facing_tolerance())
+        done = 0.25 * cfg.yaw_tolerance if final else self._facing_tolerance()
         if abs(error) <= done:
             if self.mode is Mode.TURNING:
                 self._stand(Mode.SETTLING)
                 return DriveCommand(0.0, self.command.delta)
+            if self._along_goal and not self._inside_along_goal():
+                self._along_goal = False         # the turn's fixes say no: face the point
+                return self._turn()
             self.mode = Mode.APPROACHING     # chains on: the odometry carries the estimate
             return self._approach()
         # The wheel rolls l |error| on its circle: it brakes in time as on a straight drive.

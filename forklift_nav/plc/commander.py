@@ -21,6 +21,12 @@ from forklift_nav.plc.protocol import (
 )
 from forklift_nav.plc.ramp import ramp_toward, stop_start
 
+# A set point older than LATE of the timeout (0.18 s at 0.3 s: the controller's 8 Hz commands
+# come every 0.125 s) starts the controlled stop at once, before the timeout zeroes it: a
+# NAV200 unplugged just after a fix would otherwise leave the truck at full speed until the
+# controller's stale-pose timeout. A set point that comes meanwhile ramps back at a_max.
+LATE = 0.6
+
 
 class Hold(enum.Enum):
     """Why the PC keeps ENABLE off although it has a set point (docs section 6)."""
@@ -36,11 +42,12 @@ class PcCommander:
 
     Frames go out every `period`; a new set point goes out at once (such immediate frames at
     most one per MIN_COMMAND_GAP) and the period restarts from it, so a command stream that is
-    slower than the period adds no frames. A set point older than `timeout` is replaced by zero
-    speed with the
-    last steering angle. After a PLC trip it sends ENABLE off until the PLC reports the latch
-    cleared; after an e-stop, manual mode or drive fault it waits, in addition, for a set point
-    with zero speed, so that resetting a stop never restarts the truck by itself.
+    slower than the period adds no frames. A set point older than LATE of `timeout` starts a
+    controlled stop (v falls at `fault_deceleration`); one older than `timeout` is replaced by
+    zero speed with the last steering angle. After a PLC trip it sends ENABLE off until the PLC
+    reports the latch cleared; after an e-stop, manual mode or drive fault it waits, in
+    addition, for a set point with zero speed, so that resetting a stop never restarts the
+    truck by itself.
 
     Speed (PC-9): whenever it goes from sending zero speed or ENABLE off back to following a
     set point, the v it sends starts at the measured wheel speed (`measure`) and rises at
@@ -165,6 +172,9 @@ class PcCommander:
             return slew(stop_start(sent, self._measured), 0.0, self.fault_deceleration * dt)
         if not following:
             return 0.0                                  # stale: zero speed (PC-2)
+        if now - self._t_set > LATE * self.timeout:     # late: brake, ramp back when it comes
+            self.ramping = True
+            return slew(stop_start(sent, self._measured), 0.0, self.fault_deceleration * dt)
         if self._rearm:                                 # PC-9: start where the wheel is
             self._rearm = False
             v = ramp_toward(self._measured, self._v, 0.0)

@@ -214,3 +214,15 @@ def test_a_5_mm_2_mrad_dock_ends_inside_and_no_move_leaves_it_further(start, see
     for k in moves:                       # each move ends no further than it began (+ noise)
         end = next(j for j in range(k, len(trace.mode)) if trace.mode[j] != 'approaching')
         assert error[end] <= error[k] + 0.001, (trace.t[k], error[k], error[end])
+
+
+@pytest.mark.parametrize('seed', range(3))
+def test_near_the_goals_axis_the_one_turn_in_place_is_to_the_goal_heading(seed):
+    """0.4 m behind the goal, 6 mm off its axis and 0.08 rad off its heading: turn, drive."""
+    result = run_scenario((-0.4, 0.006, 0.08), (0.0, 0.0, 0.0), duration=20.0, seed=seed,
+                          record=True)
+    assert result.reached and result.final_xy_error <= 0.02 and result.final_yaw_error <= 0.01
+    modes = [m for k, m in enumerate(result.trace.mode)
+             if k == 0 or m != result.trace.mode[k - 1]]
+    turns = [m for m in modes if m in ('aligning', 'turning in place')]
+    assert turns == ['aligning'], modes

@@ -299,14 +299,32 @@ def test_pc_schedule_fixed_rate_and_immediate_frames() -> None:
     assert pc.due() == pytest.approx(1.05)
 
 
-def test_pc_sends_zero_speed_keeping_the_angle_when_stale() -> None:
+def test_pc_brakes_on_a_late_set_point_and_sends_zero_speed_keeping_the_angle_when_stale():
     pc = PcCommander(period=0.05, timeout=0.3)
     pc.measure(1.0)                                            # rolling at the set point
     pc.submit(1.0, -0.4, 0.0)
-    assert pc.next_command(0.3).v == 1.0
+    assert pc.next_command(0.15).v == 1.0                      # younger than LATE x timeout
+    late = pc.next_command(0.2)                                # older: the controlled stop
+    assert (late.v, late.delta) == (pytest.approx(1.0 - 1.5 * 0.05), -0.4)
     assert not pc.stale(0.3) and pc.stale(0.31)
     cmd = pc.next_command(0.31)
     assert (cmd.v, cmd.delta, cmd.enable) == (0.0, -0.4, True)
+    pc.submit(1.0, -0.4, 0.32)                                 # it comes: a ramp, not a step
+    pc.measure(0.8)
+    assert pc.next_command(0.33).v == pytest.approx(0.8)
+
+
+def test_pc_ramps_back_from_a_late_brake_at_a_max():
+    pc = PcCommander(period=0.05, timeout=0.3)
+    pc.measure(1.0)
+    pc.submit(1.0, 0.0, 0.0)
+    pc.next_command(0.05)
+    braked = [pc.next_command(t).v for t in (0.2, 0.25)]
+    assert braked[0] > braked[1] > 0.0
+    pc.submit(1.0, 0.0, 0.27)
+    back = [pc.next_command(t).v for t in (0.27, 0.32, 0.37)]
+    assert back[0] == pytest.approx(braked[1] + 1.0 * 0.02)    # a_max over the 20 ms since
+    assert back[1] == pytest.approx(back[0] + 1.0 * 0.05)
 
 
 def test_pc_rearms_after_a_link_trip() -> None:

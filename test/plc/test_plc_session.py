@@ -152,7 +152,9 @@ def test_enable_stays_off_until_the_first_set_point(rig: Rig) -> None:
 
 
 @pytest.mark.parametrize(('timeout', 'expected'), [
-    (0.3, [(0.5, 0.2, True)] * 5 + [(0.0, 0.2, True)]),     # the shipped command_timeout
+    # The shipped command_timeout: braking once older than LATE x 0.3 s (0.21 and 0.28 s, from
+    # the measured speed: the rig's wheel stands, to within 5 mm/s), zero once older than 0.3 s.
+    (0.3, [(0.5, 0.2, True)] * 3 + [(0.0, 0.2, True)] * 3),
     (1.0, [(0.5, 0.2, True)] * 6),                          # the config's, not fixed
 ])
 def test_a_stale_set_point_gives_zero_speed_keeping_the_steering_never_earlier(
@@ -171,7 +173,7 @@ def test_a_stale_set_point_gives_zero_speed_keeping_the_steering_never_earlier(
     for index in range(3, 8):
         clock.advance(0.07)
         sent.append(rig.frame(index))
-    assert [(c.v, c.delta, c.enable) for c in sent] == expected    # PC-2
+    assert [(round(c.v, 2), c.delta, c.enable) for c in sent] == expected    # PC-2
     assert len(rig.frames) == 8                                     # nothing off the schedule
     snapshot = rig.session.snapshot()
     assert snapshot.command_age == pytest.approx(0.35)
