@@ -114,20 +114,23 @@ class Rig:
 
         At most `lost` intact replies sent before the last fix are missing.
         """
+        # The fixes first: a reply sent after them cannot be one of them, while a fix taken
+        # after the replies could come from a reply sent in between (the worker runs on).
+        fixes = list(self.fixes)
         sent = list(self.emulator.sent_positions)
         index = {round(entry.truck.x * 1000.0): i for i, entry in enumerate(sent)}
-        published = [index.get(round(fix.pose.x * 1000.0)) for fix in self.fixes]
+        published = [index.get(round(fix.pose.x * 1000.0)) for fix in fixes]
         assert None not in published, 'a fix that matches no reply'
         assert published == sorted(set(published)), 'a reply published twice or out of order'
         assert all(sent[i].intact for i in published), [sent[i] for i in published]
         good = [i for i, entry in enumerate(sent[:published[-1] + 1]) if entry.intact]
         assert set(published) <= set(good) and len(good) - len(published) <= lost, \
             f'intact replies not published: {sorted(set(good) - set(published))}'
-        for fix in self.fixes:
+        for fix in fixes:
             assert fix.position.quality >= self.session.config.min_quality
             assert (fix.pose.y, fix.pose.theta) == pytest.approx((2.0, HEADING), abs=1e-3)
         entry = sent[published[-1]]
-        assert -0.005 <= self.fixes[-1].stamp - entry.written < 0.25  # stamped on arrival
+        assert -0.005 <= fixes[-1].stamp - entry.written < 0.25      # stamped on arrival
 
     def close(self) -> None:
         self.session.stop()
