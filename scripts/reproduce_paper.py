@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from forklift_nav.core.parameters import CONTROLLER
-from forklift_nav.sim.montecarlo import random_cases, run_batch
+from forklift_nav.sim.montecarlo import BatchResult, random_cases, run_batch
 from forklift_nav.sim.parameters import NOISE_MODELS
 from forklift_nav.sim.scenario import (
     LAWS_ALONE,
@@ -128,10 +128,13 @@ def readings_rows(seeds: int) -> tuple[list[str], dict[tuple[str, bool, str], tu
     return rows, offs
 
 
-def monte_carlo(cases: int) -> list[str]:
-    """One row per controller and noise reading over the same random start/goal pairs."""
+def monte_carlo(cases: int) -> tuple[list[str], dict[tuple[str, str], BatchResult]]:
+    """One row per controller and noise reading over the same random start/goal pairs.
+
+    Also the batches, by (law, noise model), of the rows without overrides.
+    """
     pairs = random_cases(cases, seed=2026)
-    rows = []
+    rows, batches = [], {}
     for label, law, overrides in [('ours, robust', 'robust', {}),
                                   ('ours, nominal', 'nominal', {}),
                                   ("paper's robust law alone, real truck limits", 'robust',
@@ -144,6 +147,8 @@ def monte_carlo(cases: int) -> list[str]:
             t0 = time.perf_counter()
             result = run_batch(pairs, law=law, seed=7, noise_model=noise_model, **overrides)
             wall = time.perf_counter() - t0
+            if not overrides:
+                batches[law, noise_model] = result
             ok = result.within_tolerance
             rows.append(
                 f'| {label} | {noise_model} | {ok.sum()}/{cases} ({100 * ok.mean():.1f} %) | '
@@ -153,18 +158,19 @@ def monte_carlo(cases: int) -> list[str]:
                 f'{np.percentile(result.path_length, 95):.2f} m | '
                 f'{np.median(result.direction_switches):.0f} / '
                 f'{np.percentile(result.direction_switches, 95):.0f} | {wall:.1f} s |')
-    return rows
+    return rows, batches
 
 
-def docking_targets(cases: int, seeds: int = 10) -> list[str]:
+def docking_targets(cases: int, batches: dict[tuple[str, str], BatchResult],
+                    seeds: int = 10) -> list[str]:
     """The controller v2 figures: docking precision, speed against Nav2's law, the paper's.
 
-    Each line gives the figure, what it must reach, and what it is here.
+    `batches` are `monte_carlo`'s, over the same pairs. Each line gives the figure, what it
+    must reach, and what it is here.
     """
     pairs = random_cases(cases, seed=2026)
     tight = run_batch(pairs, seed=7, xy_tolerance=0.005, yaw_tolerance=0.002)
-    ours = run_batch(pairs, seed=7)
-    graceful = run_batch(pairs, law='graceful', seed=7)
+    ours, graceful = batches['robust', 'per-sample'], batches['graceful', 'per-sample']
     a, b = ours.time_to_within_tolerance, graceful.time_to_within_tolerance
     both = ~np.isnan(a) & ~np.isnan(b)
     t0 = time.perf_counter()
@@ -260,7 +266,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     mc = ['| controller | noise | within the tolerance at 60 s | time_to_within_tolerance '
           'median / p95 | time_to_reached: runs, median / p95 | path length median / p95 | '
           'direction switches median / p95 | wall time |', '|---|---|---|---|---|---|---|---|']
-    mc += monte_carlo(args.cases)
+    mc_rows, batches = monte_carlo(args.cases)
+    mc += mc_rows
     text = '\n'.join([
         '# Results: the paper reproduced, then beaten',
         '',
@@ -323,7 +330,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         '',
         'Per-sample noise, slip on; the Monte Carlo pairs as above.',
         '',
-        *docking_targets(args.cases),
+        *docking_targets(args.cases, batches),
         '',
         'Figures (seed 0, per-sample noise): `figures/fig06_09.png`, `figures/fig10_13.png`, '
         '`figures/fig14_17.png`, `figures/fig18_21.png`.',

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
+import functools
 import math
 from typing import Any
 
@@ -96,9 +97,12 @@ class ControllerConfig:
             self._check_supported('yaw_tolerance', self.yaw_tolerance, self.sigma_theta,
                                   Z_THETA, 'rad')
 
-    @property
+    @functools.cached_property
     def max_fixes(self) -> int:
-        """Fixes after which a stand decides, whatever the estimate: enough for both tolerances."""
+        """Fixes after which a stand decides, whatever the estimate: enough for both tolerances.
+
+        Read at every standing sample; the config is frozen, so it is computed once.
+        """
         return max(self.hold_samples,
                    fixes_needed(self.xy_tolerance, self.sigma_xy, Z_XY),
                    fixes_needed(self.yaw_tolerance, self.sigma_theta, Z_THETA))
