@@ -24,7 +24,7 @@
   ros__parameters:
     law: robust               # robust (79)-(85) or nominal (51)-(55)
     period: 0.125             # T [s]: the NAV200 gives a fix per scan (8 Hz), polled at 10 Hz
-    k_v1: 0.5                 # [1/s] Section 5.1
+    k_v1: 0.9                 # [1/s] Section 5.1 has 0.5; 0.9 docks sooner (docs/results.md)
     k_v2: 5.0                 # [1/s]
     k_v3: 0.2                 # [m/s] robust term bound
     epsilon: 0.005            # [1/s] boundary layer of (74)-(75)
@@ -34,8 +34,8 @@
     xy_tolerance: 0.02        # [m] goal reached: position
     yaw_tolerance: 0.01       # [rad] goal reached: heading
     settle_time: 0.5          # [s] the truck stands this long before reached
-    final_radius: 0.5         # [m] below it the laws give way to the final approach
-    hold_samples: 3           # fixes at least, standing, before each final-approach decision
+    final_radius: 0.3         # [m] below it the laws give way to the final approach
+    hold_samples: 2           # fixes at least, standing, before each final-approach decision
     max_hold_time: 30.0       # [s] longest stand for one decision (tolerances needing more: refused)
     pose_noise:               # what the final approach averages against (core/pose_estimate.py)
       sigma_xy: 0.0058        # [m] of a fix per axis (uniform within 0.01 m: 0.01 / sqrt(3))

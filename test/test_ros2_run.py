@@ -69,7 +69,7 @@ def test_the_controller_starts_from_the_install_with_the_shipped_params(
     controller = processes.launch([exe, *ros_args(params_file=params)], env=workspace['env'])
     controller.wait_until(lambda: 'waiting for' in controller.output(),
                           'the controller to start', 30.0)
-    assert 'robust law, k_v1=0.5, k_v2=5.0, T=0.125 s' in controller.output()
+    assert 'robust law, k_v1=0.9, k_v2=5.0, T=0.125 s' in controller.output()
     assert controller.stop(timeout=10.0) == 0, controller.output()
 
 

@@ -45,6 +45,8 @@ from typing import NamedTuple
 
 from forklift_nav.core.navigation import FORWARD, virtual_angles
 
+SIDE_BAND = 0.2      # [rad] `keep_wheel_side`: v1 = v cos(delta) is then at most 20 % of v
+
 
 class GainError(ValueError):
     """A gain set that breaks the conditions of Sections 3-4."""
@@ -153,6 +155,24 @@ def lyapunov(rho: float, alpha: float, phi: float, direction: int = FORWARD) -> 
     alpha_v, phi_v = virtual_angles(alpha, phi, direction)
     alpha_p = math.sin(alpha_v) - phi_v
     return 0.5 * (rho * rho + alpha_p * alpha_p + phi_v * phi_v)
+
+
+def keep_wheel_side(command: DriveCommand, delta_now: float) -> DriveCommand:
+    """`command`, or where it would swing the wheel across near +-pi/2, its twin on this side.
+
+    (v, delta) and (-v, delta -+ pi) drive the wheel alike, and within |delta| <= pi/2 the
+    twin exists only at +-pi/2. Near alpha = +-pi/2, v1 = v cos(delta) is small and its sign,
+    hence the side (43) puts the wheel on, flickers with the pose noise: the wheel then swings
+    from one end to the other, a second each way at `limits.delta_rate_max`, while the truck
+    waits for it (a start from beside the goal stood for 3 s in the Monte Carlo). So a
+    command within SIDE_BAND of pi/2 on the other side than `delta_now` is taken as the wheel
+    at pi/2 on its own side, driven so that v2 = v sin(delta) is kept; the v1 dropped is at
+    most sin(SIDE_BAND) of v, for as long as the law stays that near pi/2.
+    """
+    if (abs(command.delta) < 0.5 * math.pi - SIDE_BAND or command.delta * delta_now >= 0.0):
+        return command
+    return DriveCommand(-command.v * abs(math.sin(command.delta)),
+                        math.copysign(0.5 * math.pi, delta_now))
 
 
 def turn_in_place(heading_error: float, k_theta: float, wheelbase: float,

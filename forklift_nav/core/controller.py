@@ -5,7 +5,9 @@
 - a goal arrives: the travel direction is chosen from the goal's side, (37)-(38), and kept; it
   flips only when |alpha| of the travel direction has been past pi/2 by `direction_hysteresis`
   for `direction_confirm` samples, so pose noise near |alpha| = pi/2 cannot make it chatter;
-- driving: the nominal or robust law; a truck stalled at the alpha = +-pi/2 equilibrium is
+- driving: the nominal or robust law, on the fix blended with the wheel odometry
+  (`core.pose_filter`), the wheel kept on its side near +-pi/2 (`keep_wheel_side`) and no
+  faster than the truck stops within rho; a truck stalled at the alpha = +-pi/2 equilibrium is
   pushed off it at `escape_speed` for `escape_time` (Remark 2); a drive that has not brought
   rho below 90 % of its best for `progress_timeout` falls back to the final approach's moves,
   whatever the distance, so that no start can keep the truck circling;
@@ -17,7 +19,8 @@
   command is zero and stays zero until the next goal, so the truck does not wander at the
   goal. A truck pushed far from the goal before that drives with the laws again (Remark 4).
 
-`final_radius = 0` leaves the laws alone all the way, as the paper simulates them.
+`final_radius = 0` leaves the laws alone all the way, as the paper simulates them: on the raw
+fixes, without the final approach, the speed cap near the goal or `keep_wheel_side`.
 Plain Python, no ROS: the `configuration_controller` node feeds it poses and goals.
 """
 from __future__ import annotations
@@ -26,9 +29,14 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 import functools
 import math
-from typing import Any
+from typing import Any, NamedTuple
 
-from forklift_nav.core.control_laws import configuration_law, DriveCommand, Gains
+from forklift_nav.core.control_laws import (
+    configuration_law,
+    DriveCommand,
+    Gains,
+    keep_wheel_side,
+)
 from forklift_nav.core.final_approach import FinalApproach
 from forklift_nav.core.geometry import Pose2D, relative
 from forklift_nav.core.limits import limit_command, Limits, stop_command
@@ -48,6 +56,7 @@ from forklift_nav.core.pose_estimate import (
     Z_THETA,
     Z_XY,
 )
+from forklift_nav.core.pose_filter import PoseFilter
 
 __all__ = ['ConfigurationController', 'ControllerConfig', 'ControllerStatus', 'Mode']
 
@@ -92,10 +101,15 @@ class ControllerConfig:
             raise ValueError('direction_hysteresis must be in [0, pi/2)')
         if self.direction_confirm < 1 or self.hold_samples < 1:
             raise ValueError('direction_confirm and hold_samples must be >= 1')
-        if self.final_radius > 0.0:
+        if not self.laws_only:
             self._check_supported('xy_tolerance', self.xy_tolerance, self.sigma_xy, Z_XY, 'm')
             self._check_supported('yaw_tolerance', self.yaw_tolerance, self.sigma_theta,
                                   Z_THETA, 'rad')
+
+    @property
+    def laws_only(self) -> bool:
+        """The paper's controller: the laws as printed, all the way (`final_radius` = 0)."""
+        return self.final_radius == 0.0
 
     @functools.cached_property
     def max_fixes(self) -> int:
@@ -147,9 +161,8 @@ class ControllerConfig:
                    **{name: float(p[name]) for name in floats})
 
 
-@dataclass(frozen=True)
-class ControllerStatus:
-    """One step's outcome: the command and what it was computed from."""
+class ControllerStatus(NamedTuple):
+    """One step's outcome: the command and what it was computed from (a tuple: one a step)."""
 
     mode: Mode
     command: DriveCommand
@@ -187,6 +200,7 @@ class ConfigurationController(FinalApproach):
         self._fixes_here = 0    # fixes fused in the present stand or settle
         self._steered = 0       # periods the steering command has stood at the move's angle
         self._odometry: Pose2D | None = None
+        self._pose_filter = PoseFilter()
         self._reached_before_fault = False
 
     def reconfigure(self, config: ControllerConfig) -> None:
@@ -259,7 +273,7 @@ class ConfigurationController(FinalApproach):
             self.command = stop_command(self.command, self.config.limits, interval)
             nav = None if self.goal is None else navigation_variables(pose, self.goal)
             return ControllerStatus(self.mode, self.command, nav, self.direction)
-        nav = navigation_variables(pose, self.goal)
+        nav = navigation_variables(self._steering_pose(pose, motion), self.goal)
         if self._direction_pending:
             self._start(nav)
         wanted = self._wanted(pose, nav, motion)
@@ -281,10 +295,20 @@ class ConfigurationController(FinalApproach):
         last, self._odometry = self._odometry, odometry
         return ORIGIN if last is None else relative(last, odometry)
 
+    def _steering_pose(self, fix: Pose2D, motion: Pose2D) -> Pose2D:
+        """What the laws steer by: while they drive, the fix blended with the odometry.
+
+        The blend (`core.pose_filter`) starts anew at the fix whenever the laws take over.
+        """
+        if self.mode not in DRIVING or self.config.laws_only:
+            self._pose_filter.reset()
+            return fix
+        return self._pose_filter.update(fix, motion)
+
     def _interval(self, dt: float | None) -> float:
         """The time the limits act over: dt within [0, T], T when unknown."""
         period = self.config.gains.period
-        return period if dt is None else min(max(dt, 0.0), period)
+        return period if dt is None or dt > period else dt if dt > 0.0 else 0.0
 
     # --- driving with the laws -----------------------------------------------------------
 
@@ -314,6 +338,13 @@ class ConfigurationController(FinalApproach):
         self._keep_or_flip_direction(nav)
         wanted = configuration_law(nav.rho, nav.alpha, nav.phi, self.direction, cfg.gains,
                                    cfg.wheelbase, cfg.robust)
+        if not cfg.laws_only:
+            wanted = keep_wheel_side(wanted, self.command.delta)
+            # No faster than the truck stops within rho: the final approach takes over inside
+            # final_radius, and a truck still at speed there would brake past the goal.
+            stop_within = self._braking_speed(nav.rho)
+            if abs(wanted.v) > stop_within:
+                wanted = DriveCommand(math.copysign(stop_within, wanted.v), wanted.delta)
         return self._escape_if_stalled(nav, wanted)
 
     def _watch_progress(self, rho: float) -> None:
@@ -339,8 +370,8 @@ class ConfigurationController(FinalApproach):
     def _escape_if_stalled(self, nav: NavigationVariables, wanted: DriveCommand) -> DriveCommand:
         """Remark 2: at alpha = +-pi/2 with phi = +-1 both virtual inputs vanish."""
         cfg = self.config
-        alpha_v, _ = virtual_angles(nav.alpha, nav.phi, self.direction)
-        stalled = (abs(wanted.v) < 0.5 * cfg.escape_speed and abs(math.cos(alpha_v)) < 0.1
+        # |cos| of alpha and of the virtual alpha - pi are the same: either direction.
+        stalled = (abs(wanted.v) < 0.5 * cfg.escape_speed and abs(math.cos(nav.alpha)) < 0.1
                    and nav.rho > cfg.xy_tolerance)
         self._stalled = self._stalled + 1 if stalled else 0
         if self._stalled < 3:

@@ -7,8 +7,9 @@ fuses fixes into a `core.pose_estimate.PoseEstimate` until its bound decides (`_
 moves in steps the wheel odometry measures: a turn in place to face the goal point if it is
 to the side, a straight drive to it (chained on without a stop: the odometry carries the
 estimate), a stand, and a turn in place to the goal heading (the rho = 0 case of Remarks 1
-and 4; it does not move O_b). `FinalApproach` holds these steps; the controller mixes it in.
-Plain Python, no ROS.
+and 4; it does not move O_b). While it stands, the wheel swings to where the next step needs
+it (`_stand_still`). `FinalApproach` holds these steps; the controller mixes it in. Plain
+Python, no ROS.
 """
 from __future__ import annotations
 
@@ -21,14 +22,18 @@ from forklift_nav.core.navigation import FORWARD, navigation_variables, Navigati
 from forklift_nav.core.pose_estimate import DRIFT_PER_METRE, Z_XY
 
 # The final approach drives straight to the goal point when it is within ON_AXIS of the
-# truck's axis, else first turns in place to face it, to within ON_AXIS at the goal point: an
-# arc would turn the truck as it rolls, and the slip of Section 5.1 (0.1 rad whenever it turns)
-# would put O_b centimetres off what the wheels measure. The drive ends within DONE of the
-# point. O_b stands when it moved less than STILL over the last period. The wheel rolls only
-# once its steering command has stood STEER_SETTLE periods at the angle of the move: the PLC's
-# PD follows with a lag, and a wheel not yet across (or not yet straight) moves O_b on a curve,
-# where it slips.
-ON_AXIS = 0.25               # of xy_tolerance
+# tolerance from the truck's axis, else first turns in place to face it, until the drive would
+# pass the point within AIM of the tolerance: an arc would turn the truck as it rolls, and the
+# slip of Section 5.1 (0.1 rad whenever it turns) would put O_b centimetres off what the wheels
+# measure. ON_AXIS is half the tolerance, and leaves the other half to the bound of the
+# estimate that decides after the drive (with a quarter, twice as many runs turned to face the
+# point after the laws, a second and more each); a turn aims to a quarter, so that a tight
+# tolerance is confirmed in few fixes. The drive ends within DONE of the point. O_b stands
+# when it moved less than STILL over the last period. The wheel rolls only once its steering
+# command has stood STEER_SETTLE periods at the angle of the move: the PLC's PD follows with a
+# lag, and a wheel not yet across (or not yet straight) moves O_b on a curve, where it slips.
+ON_AXIS = 0.5                # of xy_tolerance
+AIM = 0.25                   # of xy_tolerance
 # A drive along the goal's axis is taken when it ends within AXIS_SHARE of the tolerance by
 # the estimate: the rest is left for what averaging cannot see, a bias of the fixes (a
 # reflector map surveyed 1 cm off; the `bias` noise reading lost 2 of 200 runs at 1.0).
@@ -70,7 +75,33 @@ class FinalApproach:
             return self._turn()
         if self.mode is Mode.APPROACHING:
             return self._approach()
-        return DriveCommand(0.0, self.command.delta)
+        return self._stand_still(motion)
+
+    def _stand_still(self, motion: Pose2D) -> DriveCommand:
+        """Zero speed; once O_b stands, the wheel is set for the move that will follow.
+
+        The wheel swings at `limits.delta_rate_max`, a second from straight to across. A
+        wheel steered while O_b stands does not move it, so the swing runs while the fixes are
+        taken: across for a turn in place (nearly every stand ends in one; on the side the
+        wheel leans to, which `turn_in_place` then keeps), straight where the goal point lies
+        on the truck's axis and the next move is a drive.
+        """
+        delta = self.command.delta
+        if (self.command.v != 0.0 or math.hypot(motion.x, motion.y) >= STILL
+                or self._estimate.pose is None):
+            return DriveCommand(0.0, delta)
+        heading_error = wrap_angle(self.goal.theta - self._estimate.pose.theta)
+        ready = 0.0 if self._straight_on() else math.copysign(
+            0.5 * math.pi, delta if delta != 0.0 else -heading_error)
+        if ready != delta:
+            self._steered = 0       # the wheel follows the command with a lag (STEER_SETTLE)
+        return DriveCommand(0.0, ready)
+
+    def _straight_on(self) -> bool:
+        """Whether the goal point lies on the estimate's axis, a drive away."""
+        local = relative(self._estimate.pose, Pose2D(self.goal.x, self.goal.y, 0.0))
+        return (abs(local.y) <= ON_AXIS * self.config.xy_tolerance
+                and abs(local.x) > self.config.xy_tolerance)
 
     def _decide(self) -> None:
         """Standing: reached, a turn, a move, the laws again, or more fixes first.
@@ -159,9 +190,9 @@ class FinalApproach:
         return wrap_angle(bearing + (math.pi if self._approach_direction != FORWARD else 0.0))
 
     def _facing_tolerance(self) -> float:
-        """[rad] a heading off the goal point by this passes it within ON_AXIS tolerance."""
+        """[rad] a heading off the goal point by this passes it within AIM of the tolerance."""
         rho = math.hypot(self.goal.x - self._estimate.pose.x, self.goal.y - self._estimate.pose.y)
-        return min(FACING, ON_AXIS * self.config.xy_tolerance / max(rho, 1e-6))
+        return min(FACING, AIM * self.config.xy_tolerance / max(rho, 1e-6))
 
     def _turn(self) -> DriveCommand:
         """Turn in place to `_target` (a heading), closed loop on the estimate's heading.
@@ -194,12 +225,14 @@ class FinalApproach:
     def _braking_speed(self, distance: float) -> float:
         """The largest wheel speed from which the truck stops within `distance` [m] of roll.
 
-        Held for the coming period (v T), then brought down by a_max T a period, with the
-        PLC's PD half a period behind: about 1.5 v T + v^2 / (2 a_max) of roll in all.
+        Held for the coming period, then brought down by a_max T a period: v T + v^2 / (2 a_max)
+        of roll in all, the staircase's v T / 2 covering the PLC's PD, half a period behind.
+        (With 1.5 v T the last centimetres of every drive and turn crept, 0.3-0.5 s each; no
+        drive overshoots so that it ends further from the goal, `test_controller`.)
         """
         cfg = self.config
         a, period = cfg.limits.a_max, cfg.gains.period
-        return a * (math.sqrt((1.5 * period) ** 2 + 2.0 * distance / a) - 1.5 * period)
+        return a * (math.sqrt(period ** 2 + 2.0 * distance / a) - period)
 
     def _steer_first(self, wanted: DriveCommand) -> DriveCommand:
         """`wanted` once the wheel stands at its angle (STEER_SETTLE); until then, steer only.

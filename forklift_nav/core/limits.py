@@ -47,17 +47,20 @@ def limit_command(wanted: DriveCommand, previous: DriveCommand, limits: Limits,
                   period: float) -> DriveCommand:
     """The command nearest to `wanted` that the truck can follow one period after `previous`."""
     # Steering: angle limit, then rate limit from where the wheel was commanded last.
-    delta_goal = min(max(wanted.delta, -limits.delta_max), limits.delta_max)
-    step = limits.delta_rate_max * period
-    delta = previous.delta + min(max(delta_goal - previous.delta, -step), step)
+    delta = previous.delta + clamp(clamp(wanted.delta, limits.delta_max) - previous.delta,
+                                   limits.delta_rate_max * period)
     # Speed: scheduled on the steering error, then the speed limit, then the acceleration
     # limit; each only scales v.
     cos_max = math.cos(limits.steering_error_max)
-    v = wanted.v * max(0.0, (math.cos(wanted.delta - delta) - cos_max) / (1.0 - cos_max))
-    v = min(max(v, -limits.v_max), limits.v_max)
-    dv = limits.a_max * period
-    v = previous.v + min(max(v - previous.v, -dv), dv)
+    schedule = (math.cos(wanted.delta - delta) - cos_max) / (1.0 - cos_max)
+    v = clamp(wanted.v * schedule, limits.v_max) if schedule > 0.0 else 0.0
+    v = previous.v + clamp(v - previous.v, limits.a_max * period)
     return DriveCommand(v, delta)
+
+
+def clamp(value: float, bound: float) -> float:
+    """`value` within [-bound, bound] (written out: the controller's hot path calls it)."""
+    return bound if value > bound else -bound if value < -bound else value
 
 
 def stop_command(previous: DriveCommand, limits: Limits, period: float) -> DriveCommand:

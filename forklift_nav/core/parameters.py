@@ -50,7 +50,7 @@ CONTROLLER = Schema('configuration_controller', (
           choices=('robust', 'nominal')),
     Param('period', 0.125, 'T, the NAV200 fix period (8 Hz scan head) the gain condition is '
           'checked against', 's', 0.01, 1.0),
-    Param('k_v1', 0.5, 'k_v1 of (44)', '1/s', 0.0, 10.0),
+    Param('k_v1', 0.9, 'k_v1 of (44)', '1/s', 0.0, 10.0),
     Param('k_v2', 5.0, 'k_v2 of (45); 2 k_v1 < k_v2 < 1/T', '1/s', 0.0, 100.0),
     Param('k_v3', 0.2, 'bound of the robust term (74)-(75)', 'm/s', 0.0, 2.0),
     Param('epsilon', 0.005, 'boundary layer of (74)-(75)', '1/s', 0.0, 1.0),
@@ -62,9 +62,9 @@ CONTROLLER = Schema('configuration_controller', (
     Param('yaw_tolerance', 0.01, 'goal reached: heading', 'rad', 0.0, 1.0),
     Param('settle_time', 0.5, 'the truck stands this long before reached', 's', 0.0,
           10.0),
-    Param('final_radius', 0.5, 'below it the laws give way to the final approach; 0: laws only',
+    Param('final_radius', 0.3, 'below it the laws give way to the final approach; 0: laws only',
           'm', 0.0, 10.0),
-    Param('hold_samples', 3, 'fixes at least, standing, before each final-approach decision',
+    Param('hold_samples', 2, 'fixes at least, standing, before each final-approach decision',
           '', 1, 100),
     Param('max_hold_time', 30.0, 'longest stand for one decision; a tolerance that needs longer '
           'at the pose noise is refused', 's', 1.0, 120.0),

@@ -14,7 +14,9 @@ from forklift_nav.core.control_laws import (
     from_virtual_inputs,
     GainError,
     Gains,
+    keep_wheel_side,
     robust_terms,
+    SIDE_BAND,
     turn_in_place,
 )
 from forklift_nav.core.geometry import Pose2D, wrap_angle
@@ -240,6 +242,22 @@ def test_turning_in_place_keeps_the_wheel_on_its_side():
     assert forward.delta == pytest.approx(-0.5 * math.pi) and forward.v > 0
     assert backward.delta == pytest.approx(0.5 * math.pi) and backward.v < 0
     assert turn_in_place(0.0, 1.0, L, delta_now=0.3) == DriveCommand(0.0, 0.3)
+
+
+@pytest.mark.parametrize('delta', [0.5 * math.pi - 0.5 * SIDE_BAND, -0.5 * math.pi + 0.01])
+def test_near_pi_over_2_the_wheel_stays_on_its_side_and_v2_is_kept(delta):
+    wanted = DriveCommand(0.8, delta)
+    twin = keep_wheel_side(wanted, delta_now=-math.copysign(1.2, delta))
+    assert twin.delta == pytest.approx(-math.copysign(0.5 * math.pi, delta))
+    assert twin.v * math.sin(twin.delta) == pytest.approx(wanted.v * math.sin(wanted.delta))
+    assert abs(twin.v * math.cos(twin.delta)) < 1e-12            # the small v1 is dropped
+    assert keep_wheel_side(wanted, delta_now=math.copysign(0.3, delta)) == wanted
+
+
+@pytest.mark.parametrize('wanted, delta_now', [(DriveCommand(0.8, 1.0), -1.2),   # v1 large
+                                               (DriveCommand(-0.5, -1.5), 0.0)])  # straight
+def test_elsewhere_the_laws_command_is_kept(wanted, delta_now):
+    assert keep_wheel_side(wanted, delta_now) == wanted
 
 
 def test_remark_1_as_printed_turns_at_k_v1_over_l_not_k_v1():

@@ -1,14 +1,15 @@
 """The controller's state machine: direction latch, Remark 2, final approach, reached, faults."""
+import itertools
 import math
 
 from kinematic_loop import start_pose
 import numpy as np
 import pytest
 
-from forklift_nav.core.control_laws import DriveCommand
+from forklift_nav.core.control_laws import configuration_law, DriveCommand
 from forklift_nav.core.controller import ConfigurationController, ControllerConfig, Mode
 from forklift_nav.core.geometry import Pose2D
-from forklift_nav.core.navigation import BACKWARD, FORWARD
+from forklift_nav.core.navigation import BACKWARD, FORWARD, navigation_variables
 from forklift_nav.params.params_file import node_params
 from forklift_nav.sim.scenario import run_scenario
 
@@ -22,7 +23,7 @@ def controller(**overrides) -> ConfigurationController:
 
 def test_the_shipped_parameters_build_a_controller():
     config = ControllerConfig.from_params(PARAMS)
-    assert config.robust and config.gains.k_v1 == 0.5 and config.gains.period == 0.125
+    assert config.robust and config.gains.k_v1 == 0.9 and config.gains.period == 0.125
 
 
 @pytest.mark.parametrize('bad, words', [({'law': 'fuzzy'}, 'law must be'),
@@ -43,6 +44,21 @@ def test_the_direction_comes_from_the_goals_side(start, direction):
     status = c.step(Pose2D(*start))
     assert status.direction == direction
     assert status.mode is (Mode.FORWARD if direction == FORWARD else Mode.BACKWARD)
+
+
+def test_from_beside_the_goal_the_wheel_stays_across_and_the_truck_gets_going():
+    """The goal at alpha - pi = -pi/2: v1 changes sign as the truck starts to turn.
+
+    The law's wheel then swings from one end to the other, and O_b had not moved 5 cm after
+    4 s; kept on its side (core.control_laws.keep_wheel_side) it has by 2.5 s.
+    """
+    start = (0.179, 2.477, 2.469)
+    result = run_scenario(start, (-1.848, -0.260, 1.990), duration=4.0, seed=54, record=True)
+    trace = result.trace
+    moved = next((k for k, (x, y, _) in enumerate(trace.true_pose)
+                  if math.hypot(x - start[0], y - start[1]) > 0.05), len(trace.t) - 1)
+    assert trace.t[moved] < 2.5
+    assert all(a * b >= 0.0 for a, b in itertools.pairwise(trace.delta_d[:moved]))
 
 
 def test_noise_around_alpha_pi_over_2_does_not_flip_the_direction():
@@ -67,9 +83,12 @@ def test_the_direction_flips_once_the_goal_is_clearly_behind():
     c = controller()
     c.set_goal(GOAL)
     c.step(start_pose(3.0, 0.2, 0.0, FORWARD))
-    for _ in range(3):
-        status = c.step(start_pose(3.0, 0.5 * math.pi + 0.4, 0.0, FORWARD))
-    assert status.direction == BACKWARD and c.direction_flips == 1
+    # The laws steer by the fixes blended with the odometry (core.pose_filter): the jumped
+    # fix is reached within a few samples, then direction_confirm samples flip it, once.
+    directions = [c.step(start_pose(3.0, 0.5 * math.pi + 0.4, 0.0, FORWARD)).direction
+                  for _ in range(20)]
+    assert directions[:2] == [FORWARD] * 2           # direction_confirm = 3 samples past it
+    assert directions[-1] == BACKWARD and c.direction_flips == 1
 
 
 def test_remark_2_escape_from_the_alpha_pi_over_2_equilibrium():
@@ -216,10 +235,39 @@ def test_a_5_mm_2_mrad_dock_ends_inside_and_no_move_leaves_it_further(start, see
         assert error[end] <= error[k] + 0.001, (trace.t[k], error[k], error[end])
 
 
+@pytest.mark.parametrize('lateral, ready', [(0.05, 0.5 * math.pi), (0.0, 0.0)])
+def test_a_standing_truck_sets_its_wheel_for_the_next_move_while_it_measures(lateral, ready):
+    """Beside the goal's line the wheel goes across (a turn in place follows), on it straight."""
+    c = controller()
+    c.set_goal(GOAL)
+    c.seed(DriveCommand(0.0, 0.5))                   # a stop left the wheel at 0.5 rad
+    standing = Pose2D(3.0, 1.0, 0.2)                 # the odometry: O_b does not move
+    statuses = [c.step(Pose2D(-0.25, lateral, 0.0), None, standing) for _ in range(12)]
+    assert statuses[0].mode is Mode.HOLDING      # one fix so far: the move is not decided
+    there = next(k for k, s in enumerate(statuses) if s.command.delta == pytest.approx(ready))
+    deltas = [0.5] + [s.command.delta for s in statuses[:there + 1]]
+    assert all(abs(b - ready) < abs(a - ready) for a, b in itertools.pairwise(deltas))
+    assert all(s.command.v == 0.0 for s in statuses[:there + 1])    # it swings, standing
+
+
+def test_the_laws_drive_no_faster_than_the_truck_stops_at_the_goal():
+    c = controller()
+    c.set_goal(GOAL)
+    pose, standing = start_pose(0.4, 0.8, 0.3, FORWARD), Pose2D(0.0, 0.0, 0.0)
+    wanted = configuration_law(*navigation_variables(pose, GOAL)[:3], FORWARD,
+                               c.config.gains, c.config.wheelbase)
+    limits, period = c.config.limits, c.config.gains.period
+    stop_within = limits.a_max * (math.sqrt(period ** 2 + 0.8 / limits.a_max) - period)
+    assert abs(wanted.v) > stop_within + 0.1         # the law alone would go faster
+    statuses = [c.step(pose, None, standing) for _ in range(30)]
+    assert all(s.mode is Mode.FORWARD for s in statuses)
+    assert abs(statuses[-1].command.v) == pytest.approx(stop_within)
+
+
 @pytest.mark.parametrize('seed', range(3))
 def test_near_the_goals_axis_the_one_turn_in_place_is_to_the_goal_heading(seed):
-    """0.4 m behind the goal, 6 mm off its axis and 0.08 rad off its heading: turn, drive."""
-    result = run_scenario((-0.4, 0.006, 0.08), (0.0, 0.0, 0.0), duration=20.0, seed=seed,
+    """0.25 m behind the goal, 3 mm off its axis and 0.08 rad off its heading: turn, drive."""
+    result = run_scenario((-0.25, 0.003, 0.08), (0.0, 0.0, 0.0), duration=20.0, seed=seed,
                           record=True)
     assert result.reached and result.final_xy_error <= 0.02 and result.final_yaw_error <= 0.01
     modes = [m for k, m in enumerate(result.trace.mode)

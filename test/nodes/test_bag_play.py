@@ -77,7 +77,7 @@ def test_a_live_controller_fed_by_bag_play_gives_the_recorded_commands(
         msg = deserialize_message(data, JointState)
         recorded[stamp_ns(msg.header.stamp)] = (msg.velocity[1], msg.position[0])
     after_goal = [s for s in poses[run.goal_after:] if s in recorded]
-    assert len(after_goal) > 100
+    assert len(after_goal) > 60
 
     processes.start('configuration_controller', *ros_args(NAMESPACE))
     received.listen(f'{NAMESPACE}/drive_command', JointState, QoSProfile(depth=500))

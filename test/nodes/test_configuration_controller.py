@@ -46,6 +46,7 @@ class Rig(RosTestNode):
         self.stamp_ns = 1_000_000_000
         self.x = -3.0                       # where the truck is [m], heading +x
         self.start_x = self.x               # where its wheel angle is 0
+        self.sent: tuple[DriveState, int] | None = None    # the wheels at the last pose
         self.ns = namespace(name)
         extra = []
         if own_params:            # beats the shipped file's /** sections, as -p cannot
@@ -83,10 +84,12 @@ class Rig(RosTestNode):
         self.spin_for(0.3)                  # feedback in before the first goal
 
     def _publish_feedback(self) -> None:
+        """The wheels as they were at the last pose (`sent`), or as they are before any."""
         if self.feedback:
+            wheels, stamp_ns = self.sent or (self.wheels(), self.stamp_ns)
             stamp = PoseStamped().header.stamp
-            stamp.sec, stamp.nanosec = divmod(self.stamp_ns, 1_000_000_000)
-            self.feedback_pub.publish(drive_feedback_message(DriveJoints(), self.wheels(), stamp))
+            stamp.sec, stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
+            self.feedback_pub.publish(drive_feedback_message(DriveJoints(), wheels, stamp))
 
     def wheels(self) -> DriveState:
         """The drive following the last command, its wheel where the truck is."""
@@ -114,8 +117,10 @@ class Rig(RosTestNode):
         return self.spin_until(lambda: self.statuses and self.statuses[-1], 'a status')
 
     def answer(self, pose: Pose2D) -> JointState:
-        """Publish one pose; the command that answers it, T later."""
+        """Publish the wheels at the pose's stamp, then the pose; the command answering it."""
         msg = self.pose_msg(pose)
+        self.sent = self.wheels(), self.stamp_ns
+        self._publish_feedback()
         self.commands.clear()
         self.pose_pub.publish(msg)
         answer = self.spin_until(lambda: next(
@@ -141,6 +146,7 @@ class Rig(RosTestNode):
         `~/accept_pose` first: the poses of the last test were elsewhere.
         """
         self.x = -3.0                         # put there, standing, its wheels seen so
+        self.sent = self.wheels(), self.stamp_ns
         self.commands.clear()
         self.spin_for(0.15)
         self.accept_pose()
@@ -179,22 +185,23 @@ def v_delta(command: JointState) -> tuple[float, float]:
 
 
 def test_one_command_per_pose_as_the_core_computes_it(rig: Rig) -> None:
+    offline = Supervisor.from_params(PARAMS)
+    offline.on_feedback(rig.wheels(), rig.stamp_ns, 0.0)     # the standing truck, as seen
     status = rig.send_goal(Pose2D(0.0, 0.0, 0.0))
     assert status.message == 'starting'
-    offline = Supervisor.from_params(PARAMS)
     offline.on_goal('map', (0.0, 0.0, 0.0), yaw_to_quaternion(0.0))
     poses = [Pose2D(-3.0 + 0.02 * k, 0.1, 0.05) for k in range(15)]
     for k, pose in enumerate(poses):
         rig.x = pose.x
-        offline.on_feedback(rig.wheels(), rig.stamp_ns, T * k)
         answer = rig.answer(pose)
+        offline.on_feedback(*rig.sent, T * k)
         expected = offline.on_pose('map', pose.x, pose.y, yaw_to_quaternion(pose.theta),
-                                   T * k)
+                                   T * k, rig.stamp_ns)
         assert v_delta(answer) == pytest.approx(tuple(expected), abs=1e-12)
     assert v_delta(answer)[0] > 0.2
     values = rig.status_values()
-    assert values['mode'] == 'forward' and float(values['rho']) == pytest.approx(
-        math.hypot(poses[-1].x, 0.1), rel=1e-5)
+    assert values['mode'] == 'forward' and float(values['rho']) == pytest.approx(   # the laws'
+        math.hypot(poses[-1].x, 0.1), abs=0.002)        # pose: fixes and wheels blended
 
 
 @pytest.mark.parametrize('frame, goal, quaternion, words', [
@@ -312,6 +319,10 @@ def guarded(tmp_path_factory) -> Iterator[Rig]:
     try:
         r = Rig(processes, 'guarded', {'use_sim_time': True},
                 own_params='goal_senders: controller_test')
+        # Under load this node's name can reach the controller's graph later than its first
+        # goal's grace (DISCOVERY_GRACE): goals go out once one is taken, not refused.
+        r.spin_until(lambda: r.send_goal(Pose2D(0.0, 0.0, 0.0)).level != DiagnosticStatus.WARN,
+                     'the controller to know this node as a goal sender')
         yield r
         r.close()
     finally:

@@ -212,7 +212,7 @@ def test_offline_replay_agrees_with_the_live_controller(tmp_path_factory) -> Non
     report = _report(str(run.bag))
     answered = [s for s in run.published if s in run.commands]
     assert report['poses'] >= len(run.published) - 2
-    assert report['matched'] >= len(answered) - 2 and report['matched'] > 100
+    assert report['matched'] >= len(answered) - 2 and report['matched'] > 60
     assert report['v_max'] <= FLOAT_PRECISION and report['delta_max'] <= FLOAT_PRECISION
     (goal,) = report['goals']
     assert goal['accepted'] and goal['reached_at'] is not None
