@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from forklift_nav.core.parameters import CONTROLLER
-from forklift_nav.sim.montecarlo import BatchResult, random_cases, run_batch
+from forklift_nav.sim.montecarlo import BatchResult, random_cases, run_batch, throughput
 from forklift_nav.sim.parameters import NOISE_MODELS
 from forklift_nav.sim.scenario import (
     LAWS_ALONE,
@@ -173,12 +173,7 @@ def docking_targets(cases: int, batches: dict[tuple[str, str], BatchResult],
     ours, graceful = batches['robust', 'per-sample'], batches['graceful', 'per-sample']
     a, b = ours.time_to_within_tolerance, graceful.time_to_within_tolerance
     both = ~np.isnan(a) & ~np.isnan(b)
-    walls = []
-    for _ in range(3):      # the least disturbed of 3 runs: this machine varies by a third
-        t0 = time.perf_counter()
-        run_batch(random_cases(500, seed=3))
-        walls.append(time.perf_counter() - t0)
-    speed = 500 * 60.0 / min(walls)
+    speed = throughput()
     lines = [
         f'- Monte Carlo, 0.005 m / 0.002 rad: {int(tight.within_tolerance.sum())}/{cases} '
         f'within (target all), time_to_within_tolerance median '

@@ -16,6 +16,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 import math
+import time
 from typing import Any
 
 import numpy as np
@@ -151,6 +152,20 @@ def run_batch(cases: Sequence[Case], *, law: str = 'robust', duration: float = 6
     return BatchResult(final_xy_error=xy_error, final_yaw_error=yaw_error, reached=reached,
                        time_to_reached=reached_at, time_to_within_tolerance=entered,
                        path_length=path, direction_switches=switches, faults=faults)
+
+
+def throughput(trucks: int = 500, duration: float = 60.0, runs: int = 3) -> float:
+    """Simulated truck-seconds per wall second of a batch of `trucks`: the best of `runs`.
+
+    The least disturbed run: this machine's speed varies by a third from one run to the next.
+    """
+    cases = random_cases(trucks, seed=3)
+    walls = []
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        run_batch(cases, duration=duration)
+        walls.append(time.perf_counter() - t0)
+    return trucks * duration / min(walls)
 
 
 def _feed(supervisor: Supervisor, truck: Truck, i: int, stamp_ns: int, now: float) -> None:
