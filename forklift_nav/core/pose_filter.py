@@ -12,7 +12,8 @@ the way to the new fix. The fixes' noise falls to sqrt(GAIN / (2 - GAIN)) of the
 at 0.25, 2.2 mm. The odometry's errors are forgotten within 1 / GAIN = 4 fixes (0.5 s): the
 slip of Section 5.1 as the truck turns, which the wheels cannot see, and the drift of 1 % per
 metre rolled. In the Monte Carlo of docs/results.md, the truck's offset from its axis at the
-hand-over fell from a median of 2.2 cm to 0.6 cm with the filter. Plain Python, no ROS.
+hand-over (within 0.3 m) fell from a median of 2.3 cm to 0.6 cm with the filter. Plain
+Python, no ROS.
 """
 from __future__ import annotations
 

@@ -250,6 +250,20 @@ def test_a_standing_truck_sets_its_wheel_for_the_next_move_while_it_measures(lat
     assert all(s.command.v == 0.0 for s in statuses[:there + 1])    # it swings, standing
 
 
+@pytest.mark.parametrize('final_radius, same', [(0.0, True), (0.3, False)])
+def test_only_our_laws_steer_by_the_wheels_the_papers_take_the_raw_fix(final_radius, same):
+    """final_radius 0 is the paper's controller: the odometry changes nothing there."""
+    wheels, blind = controller(final_radius=final_radius), controller(final_radius=final_radius)
+    for c in (wheels, blind):
+        c.set_goal(GOAL)
+    rng = np.random.default_rng(2)
+    for k in range(12):
+        fix = Pose2D(-3.0 + 0.1 * k + rng.uniform(-0.01, 0.01), 0.2, 0.1)
+        odometry = Pose2D(0.13 * k, 0.02 * k, 0.01 * k)      # wheels that disagree a little
+        a, b = wheels.step(fix, None, odometry).command, blind.step(fix, None, None).command
+    assert (a == b) is same
+
+
 def test_the_laws_drive_no_faster_than_the_truck_stops_at_the_goal():
     c = controller()
     c.set_goal(GOAL)
