@@ -65,7 +65,8 @@ class FinalApproach:
     def _final_approach(self, pose: Pose2D, motion: Pose2D) -> DriveCommand:
         """One step of holding, aligning, approaching, turning or settling."""
         self._estimate.carry(motion)
-        if math.hypot(motion.x, motion.y) < STILL:       # O_b stood: standing or turning
+        stood = math.hypot(motion.x, motion.y) < STILL     # O_b stood: standing or turning
+        if stood:
             self._estimate.fuse(pose)
             self._stand_fixes += 1
             self._fixes_here += 1
@@ -75,9 +76,9 @@ class FinalApproach:
             return self._turn()
         if self.mode is Mode.APPROACHING:
             return self._approach()
-        return self._stand_still(motion)
+        return self._stand_still(stood)
 
-    def _stand_still(self, motion: Pose2D) -> DriveCommand:
+    def _stand_still(self, stood: bool) -> DriveCommand:
         """Zero speed; once O_b stands, the wheel is set for the move that will follow.
 
         The wheel swings at `limits.delta_rate_max`, a second from straight to across. A
@@ -87,12 +88,14 @@ class FinalApproach:
         on the truck's axis and the next move is a drive.
         """
         delta = self.command.delta
-        if (self.command.v != 0.0 or math.hypot(motion.x, motion.y) >= STILL
-                or self._estimate.pose is None):
+        if self.command.v != 0.0 or not stood or self._estimate.pose is None:
             return DriveCommand(0.0, delta)
-        heading_error = wrap_angle(self.goal.theta - self._estimate.pose.theta)
-        ready = 0.0 if self._straight_on() else math.copysign(
-            0.5 * math.pi, delta if delta != 0.0 else -heading_error)
+        if self._straight_on():
+            ready = 0.0
+        else:
+            lean = delta if delta != 0.0 else -wrap_angle(self.goal.theta
+                                                          - self._estimate.pose.theta)
+            ready = math.copysign(0.5 * math.pi, lean)
         if ready != delta:
             self._steered = 0       # the wheel follows the command with a lag (STEER_SETTLE)
         return DriveCommand(0.0, ready)
