@@ -29,6 +29,7 @@ from forklift_nav.core.geometry import Pose2D, yaw_to_quaternion
 from forklift_nav.core.supervisor import Supervisor
 from forklift_nav.params.params_file import default_params_file, node_params
 from forklift_nav.ros.messages import drive_feedback_message
+from forklift_nav.ros.publisher_check import DISCOVERY_GRACE
 
 pytestmark = pytest.mark.dds
 PARAMS = node_params('configuration_controller')
@@ -320,9 +321,15 @@ def guarded(tmp_path_factory) -> Iterator[Rig]:
         r = Rig(processes, 'guarded', {'use_sim_time': True},
                 own_params='goal_senders: controller_test')
         # Under load this node's name can reach the controller's graph later than its first
-        # goal's grace (DISCOVERY_GRACE): goals go out once one is taken, not refused.
-        r.spin_until(lambda: r.send_goal(Pose2D(0.0, 0.0, 0.0)).level != DiagnosticStatus.WARN,
-                     'the controller to know this node as a goal sender')
+        # goal's grace (DISCOVERY_GRACE): the tests start once a goal has been taken. The
+        # first status after a goal can come before the decision (a goal from a sender not
+        # yet seen waits for the tick), so the count of accepted goals tells.
+        def taken() -> bool:
+            r.send_goal(Pose2D(0.0, 0.0, 0.0))
+            r.spin_for(DISCOVERY_GRACE + 0.2)
+            return int(r.status_values()['goals_accepted']) > 0
+
+        r.spin_until(taken, 'the controller to take a goal from this node')
         yield r
         r.close()
     finally:
