@@ -356,11 +356,15 @@ def test_goals_come_only_from_the_allowed_senders(guarded: Rig) -> None:
             'the stranger to be known in the graph')
 
 
-        def refused() -> bool:        # once the controller's graph shows the stranger too
-            guarded.send_goal(Pose2D(2.0, 0.0, 0.0))
+        def refused(goal: Pose2D) -> bool:
+            guarded.send_goal(goal)
             return 'not in goal_senders: /stranger' in guarded.status_values()['last_refusal']
 
-        guarded.spin_until(refused, 'the goal refused while the stranger publishes')
+        # Until the controller's graph shows the stranger too, a goal is taken: the same goal
+        # again, so that one taken then changes nothing; once refused, a new goal is refused.
+        guarded.spin_until(lambda: refused(Pose2D(1.0, 0.0, 0.0)),
+                           'the goal refused while the stranger publishes')
+        assert refused(Pose2D(2.0, 0.0, 0.0))
         values = guarded.status_values()
         assert values['goal_x'] == '1'
     finally:
