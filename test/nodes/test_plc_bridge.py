@@ -273,8 +273,12 @@ def test_invalid_drive_commands_are_refused(rig: Rig) -> None:
         JointState(name=['traction_joint'], position=[nan], velocity=[2.0]),
         joint_command(2.0, 0.1), joint_command(-1.6, 0.1), joint_command(0.3, 1.6),
     ]
+    # The good commands around the bad ones go out at once: a set point older than the
+    # bridge's late-command brake (60 % of command_timeout) would ramp the frames in between.
+    rig.publish(joint_command(0.3, 0.1))
     for msg in bad:
         rig.publish(msg)
+    rig.publish(joint_command(0.35, -0.1))
     rig.drive(0.35, -0.1)                                           # the sentinel
     allowed = {(0.3, 0.1, True), (0.0, 0.1, True), (0.35, -0.1, True)}
     assert {(c.v, c.delta, c.enable) for _, c in rig.frames_since(t0)} <= allowed
