@@ -89,10 +89,13 @@ class ConfigurationControllerNode(Node):
         self._command_pub = self.create_publisher(JointState, 'drive_command', 10)
         self._status_pub = self.create_publisher(DiagnosticStatus, 'controller_status', 10)
         self._odom_pub = self.create_publisher(Odometry, 'odom', 10)
-        self.create_subscription(PoseStamped, 'pose', self._on_pose, qos_profile_sensor_data)
-        self.create_subscription(PoseStamped, 'goal_pose', self._on_goal, QoSProfile(depth=10))
+        # rclpy's executor takes what waits in the order the subscriptions were made: the
+        # feedback first, so that a pose and the wheels at its stamp that wait together are
+        # taken as the replay takes them from a bag, the wheels before the pose.
         self.create_subscription(JointState, 'drive_feedback', self._on_feedback,
                                  QoSProfile(depth=10))
+        self.create_subscription(PoseStamped, 'pose', self._on_pose, qos_profile_sensor_data)
+        self.create_subscription(PoseStamped, 'goal_pose', self._on_goal, QoSProfile(depth=10))
         self._commanders = CommanderCheck(self._command_publishers,
                                           self._command_pub.topic_name,
                                           self.get_fully_qualified_name())

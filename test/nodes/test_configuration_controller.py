@@ -46,7 +46,7 @@ class Rig(RosTestNode):
         super().__init__('controller_test')
         self.stamp_ns = 1_000_000_000
         self.x = -3.0                       # where the truck is [m], heading +x
-        self.start_x = self.x               # where its wheel angle is 0
+        self.start_x = self.x               # where its wheel angle would be 0
         self.sent: tuple[DriveState, int] | None = None    # the wheels at the last pose
         self.ns = namespace(name)
         extra = []
@@ -142,17 +142,21 @@ class Rig(RosTestNode):
         return answers
 
     def start_driving(self) -> JointState:
-        """A goal 3 m ahead of the truck put at (-3, 0); the last command once poses are trusted.
+        """A goal 3 m ahead of the truck put at (-3, 0); the 6th command once poses are trusted.
 
-        `~/accept_pose` first: the poses of the last test were elsewhere.
+        The truck is carried there (its wheel does not turn) and `~/accept_pose` re-localises
+        it. The pause is longer than `pose_timeout`, so that the fixes always have to agree
+        for `pose_check.recovery_time` again, however slow the machine: a shorter one left
+        that to the scheduler.
         """
-        self.x = -3.0                         # put there, standing, its wheels seen so
+        self.start_x += -3.0 - self.x
+        self.x = -3.0
         self.sent = self.wheels(), self.stamp_ns
         self.commands.clear()
-        self.spin_for(0.15)
+        self.spin_for(PARAMS['pose_timeout'] + 0.1)
         self.accept_pose()
         self.send_goal(Pose2D(0.0, 0.0, 0.0))
-        return self.drive(RECOVERY_POSES + 1)[-1]
+        return self.drive(RECOVERY_POSES + 5)[-1]
 
     def accept_pose(self) -> None:
         assert self.spin_until(lambda: self.accept.service_is_ready(), 'accept_pose')
@@ -198,7 +202,8 @@ def test_one_command_per_pose_as_the_core_computes_it(rig: Rig) -> None:
         offline.on_feedback(*rig.sent, T * k)
         expected = offline.on_pose('map', pose.x, pose.y, yaw_to_quaternion(pose.theta),
                                    T * k, rig.stamp_ns)
-        assert v_delta(answer) == pytest.approx(tuple(expected), abs=1e-12)
+        assert v_delta(answer) == pytest.approx(tuple(expected), abs=1e-12), (
+            rig.statuses[-1].message if rig.statuses else 'no status')
     assert v_delta(answer)[0] > 0.2
     values = rig.status_values()
     assert values['mode'] == 'forward' and float(values['rho']) == pytest.approx(   # the laws'

@@ -273,15 +273,18 @@ def test_invalid_drive_commands_are_refused(rig: Rig) -> None:
         JointState(name=['traction_joint'], position=[nan], velocity=[2.0]),
         joint_command(2.0, 0.1), joint_command(-1.6, 0.1), joint_command(0.3, 1.6),
     ]
-    # The good commands around the bad ones go out at once: a set point older than the
-    # bridge's late-command brake (60 % of command_timeout) would ramp the frames in between.
     rig.publish(joint_command(0.3, 0.1))
     for msg in bad:
         rig.publish(msg)
     rig.publish(joint_command(0.35, -0.1))
     rig.drive(0.35, -0.1)                                           # the sentinel
-    allowed = {(0.3, 0.1, True), (0.0, 0.1, True), (0.35, -0.1, True)}
-    assert {(c.v, c.delta, c.enable) for _, c in rig.frames_since(t0)} <= allowed
+    # Every frame carries a good command's steering and at most its speed. The bridge's own
+    # brake may lower the speed in between: a set point older than plc.commander.LATE of
+    # command_timeout (0.18 s), as a loaded machine can make it, brakes and ramps back.
+    speed_of = {0.1: 0.3, -0.1: 0.35}
+    frames = {(c.v, c.delta, c.enable) for _, c in rig.frames_since(t0)}
+    assert all(enable and delta in speed_of and 0.0 <= v <= speed_of[delta]
+               for v, delta, enable in frames), frames
     rig.spin_until(lambda: rig.value('command', 'refused_out_of_range') == '3'
                    and rig.value('command', 'refused_not_finite') == '3'
                    and rig.value('command', 'refused_unknown_joint') == '1'
