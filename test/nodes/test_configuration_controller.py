@@ -381,9 +381,11 @@ def test_a_second_publisher_of_drive_command_stops_the_truck(rig: Rig) -> None:
     intruder = RosTestNode('intruder')
     try:
         intruder.node.create_publisher(JointState, f'{rig.ns}/drive_command', 10)
+        # Discovery sets how soon: Fast DDS announces a new participant a few times in its
+        # first half second, then every 3 s (a loaded machine can miss the first ones).
         status = rig.spin_until(lambda: next(
             (s for s in rig.statuses if 'foreign commander' in s.message), None),
-            'the foreign-commander fault', timeout=3.0)
+            'the foreign-commander fault')
         assert status.level == DiagnosticStatus.ERROR
         assert v_delta(rig.drive(12)[-1])[0] == 0.0
         assert '/intruder' in rig.statuses[-1].message      # named once the graph knows it
