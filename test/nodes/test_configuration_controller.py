@@ -82,7 +82,8 @@ class Rig(RosTestNode):
                         and self.feedback_pub.get_subscription_count()
                         and self.node.count_publishers(f'{self.ns}/drive_command'),
                         'the controller to start')
-        self.spin_for(0.3)                  # feedback in before the first goal
+        # The wheels heard before the first goal: the controller publishes odom once it has.
+        self.spin_until(lambda: self.odom, 'the odometry of the first feedback')
 
     def _publish_feedback(self) -> None:
         """The wheels as they were at the last pose (`sent`), or as they are before any."""
