@@ -11,6 +11,8 @@ an empty frame id cancels (a CLI can send that). The truck never acts on one unc
   goal, is a fault (`now` is a steady clock: `use_sim_time` changes the stamps, not whether
   the checks run);
 - a drive that does not follow the commands (`TRACKING_BAND`) is a fault;
+- the node not running for longer than a timeout (`on_stall`) is a fault of its own, not a
+  stale input: what came meanwhile waits in the queues, and the silence it judges starts anew;
 - every fault stops the truck under control (`limits.fault_deceleration`) and is kept until the
   fixes have agreed with the wheels for `pose_check.recovery_time`; then the commands start
   again from the measured speed and steering, not from the last command.
@@ -34,8 +36,8 @@ from forklift_nav.core.pose_check import PoseCheck, PoseCheckConfig
 
 # The kinds of fault, in the order the status names them.
 STALE_POSE, STALE_FEEDBACK, POSE_CHECK = 'stale pose', 'stale feedback', 'pose check'
-TRACKING, FOREIGN = 'drive tracking', 'foreign commander'
-KINDS = (STALE_POSE, STALE_FEEDBACK, POSE_CHECK, TRACKING, FOREIGN)
+TRACKING, FOREIGN, STALL = 'drive tracking', 'foreign commander', 'controller stall'
+KINDS = (STALL, STALE_POSE, STALE_FEEDBACK, POSE_CHECK, TRACKING, FOREIGN)
 # The drive follows the commands within TRACKING_BAND (the PLC's PD lags a ramp by < 0.25 m/s
 # in the Monte Carlo): further off for TRACKING_TIME means the PLC does not follow (a trip, an
 # e-stop, a drive fault). The fault holds until the stop has brought the command to 0 and the
@@ -45,6 +47,9 @@ TRACKING_BAND, TRACKING_TIME, STANDING = 0.4, 0.5, 0.05    # [m/s], [s], [m/s]
 # timeout (0.25-0.3 s) is seen within it of running out, inside the 0.35 s the safety issue
 # asks, whatever T is.
 CHECK_PERIOD = 0.1
+# [s] a tick later than this past CHECK_PERIOD means the node did not run (`on_stall`); less is
+# the scheduler's jitter, not a stall.
+STALL_JITTER = 0.05
 
 
 @dataclass(frozen=True)
@@ -231,6 +236,7 @@ class Supervisor:
         odometry = self.odometry.at(stamp)
         if self.pose_check.check(pose, stamp, odometry):
             self.faults.pop(POSE_CHECK, None)
+            self.faults.pop(STALL, None)
         else:
             self._raise(POSE_CHECK, self.pose_check.fault or 'pose check: recovering')
         if self.faults:
@@ -243,6 +249,30 @@ class Supervisor:
         if status.nav is not None:
             self._nav = tuple(status.nav)
         return status.command
+
+    def on_stall(self, gap: float) -> None:
+        """The node ran no callback for `gap` seconds, although it ticks every CHECK_PERIOD.
+
+        Its process was not scheduled, or one callback took that long. The messages that
+        came meanwhile still wait in the queues, so the gap beyond CHECK_PERIOD (when more
+        than STALL_JITTER) is not the sources' silence: the timeouts do not count it. The
+        node's own commands were as late, and the PLC bridge brakes 0.18 s after the last
+        one. So a gap longer than a timeout, while there is a goal, is a fault of its own
+        (not a stale input). It is kept until the fixes have agreed with the wheels for
+        `pose_check.recovery_time`.
+        """
+        unheard = gap - CHECK_PERIOD
+        if unheard <= STALL_JITTER:
+            return
+        if self._last_pose_time is not None:
+            self._last_pose_time += unheard
+        if self._last_feedback_time is not None:
+            self._last_feedback_time += unheard
+        limit = min(self.config.pose_timeout, self.config.feedback_timeout)
+        if gap > limit and self.controller.goal is not None and self._raise(
+                STALL, f'controller stall: the node did not run for {gap:.2f} s, longer '
+                f'than {limit:g} s (a loaded computer?); its commands were late as long'):
+            self.pose_check.distrust()
 
     def _take_over(self) -> None:
         """Leave a fault stop: the rate limits start from what the truck really does."""

@@ -104,6 +104,7 @@ class ConfigurationControllerNode(Node):
         self.create_service(Trigger, '~/cancel', self._on_cancel)
         self.create_service(Trigger, '~/accept_pose', self._on_accept_pose)
         self._last_odom = -math.inf       # steady time of the last `odom` published
+        self._last_awake: float | None = None   # steady time this node last ran a callback
         # The timeouts are checked at every feedback sample (25 Hz) and, should everything go
         # quiet, by one timer that also reads the graph: each wake-up of an rclpy node costs
         # more than the checks themselves.
@@ -194,10 +195,11 @@ class ConfigurationControllerNode(Node):
 
     def _on_pose(self, msg: PoseStamped) -> None:
         p, q, t = msg.pose.position, msg.pose.orientation, msg.header.stamp
+        now = self._awake()
         had_fault = dict(self.supervisor.faults)
         stamp_ns = Time.from_msg(t).nanoseconds
         command = self.supervisor.on_pose(msg.header.frame_id, p.x, p.y,
-                                          (q.x, q.y, q.z, q.w), self._now(), stamp_ns or None)
+                                          (q.x, q.y, q.z, q.w), now, stamp_ns or None)
         if command is None:
             self.get_logger().warning(
                 f"pose refused (frame '{msg.header.frame_id}', NaN or bad quaternion)",
@@ -210,6 +212,7 @@ class ConfigurationControllerNode(Node):
         self._publish_status()
 
     def _on_feedback(self, msg: JointState) -> None:
+        now = self._awake()
         try:
             state = read_drive_feedback(self._joints, msg)
         except JointStateRefused as refusal:
@@ -219,7 +222,6 @@ class ConfigurationControllerNode(Node):
         t = msg.header.stamp
         stamp_ns = Time.from_msg(t).nanoseconds or self.get_clock().now().nanoseconds
         had_fault = dict(self.supervisor.faults)
-        now = self._now()
         sample = self.supervisor.on_feedback(state, stamp_ns, now)
         self._log_fault_change(had_fault)
         if sample is None:
@@ -233,12 +235,27 @@ class ConfigurationControllerNode(Node):
         self._check_timeouts(now)
 
     def _on_tick(self) -> None:
+        now = self._awake()
         if self._pending_goal is not None:
             self._decide_goal(*self._pending_goal)
         had_fault = dict(self.supervisor.faults)
         self._check_commanders()
         self._log_fault_change(had_fault)
-        self._check_timeouts(self._now())
+        self._check_timeouts(now)
+
+    def _awake(self) -> float:
+        """Steady seconds now, at the start of a callback; a stall since the last is told.
+
+        The tick runs every CHECK_PERIOD, so a longer gap is time this node did not run.
+        rclpy runs the timer first in each wake-up, before the messages that came meanwhile.
+        """
+        now = self._now()
+        if self._last_awake is not None and now - self._last_awake > CHECK_PERIOD:
+            had_fault = dict(self.supervisor.faults)
+            self.supervisor.on_stall(now - self._last_awake)
+            self._log_fault_change(had_fault)
+        self._last_awake = now
+        return now
 
     def _check_timeouts(self, now: float) -> None:
         """Any fault at steady time `now`: the next command of its controlled stop, at once.

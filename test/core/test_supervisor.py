@@ -16,7 +16,7 @@ import pytest
 from forklift_nav.core.control_laws import DriveCommand
 from forklift_nav.core.drive_joints import DriveState
 from forklift_nav.core.geometry import yaw_to_quaternion
-from forklift_nav.core.supervisor import Supervisor, SupervisorConfig
+from forklift_nav.core.supervisor import CHECK_PERIOD, Supervisor, SupervisorConfig
 from forklift_nav.params.params_file import node_params
 
 PARAMS = node_params('configuration_controller')
@@ -194,6 +194,43 @@ def test_stale_feedback_stops_the_truck_and_it_starts_again_from_the_measured_sp
     back = stand(supervisor, x, t, RECOVERY + 3 * T)             # the truck stands: v = 0
     first = next(c.v for c in back if c.v > 0.0)
     assert supervisor.fault == '' and first <= PARAMS['limits.a_max'] * T + 1e-12
+
+
+def test_a_short_stall_of_the_node_is_not_the_inputs_silence() -> None:
+    """0.2 s without a callback: what came meanwhile waits; the timeouts do not count it."""
+    supervisor = with_goal()
+    drive(supervisor, 8)
+    t = 7 * T                                       # the last pose and feedback
+    supervisor.on_tick(t + CHECK_PERIOD)
+    resumed = t + CHECK_PERIOD + 0.2
+    supervisor.on_stall(0.2)
+    # 0.3 s since the last feedback, 0.2 s of it heard (feedback_timeout 0.25 s)
+    assert supervisor.on_tick(resumed) is None and supervisor.fault == ''
+    assert supervisor.on_tick(resumed + 0.04) is None
+    assert supervisor.on_tick(resumed + 0.06) is not None    # a real silence is still found
+    assert supervisor.fault.startswith('stale feedback')
+
+
+def test_a_stall_longer_than_a_timeout_is_its_own_fault_until_the_fixes_agree() -> None:
+    supervisor = with_goal()
+    last = drive(supervisor, 8)[-1]
+    t = 7 * T
+    supervisor.on_stall(0.35)
+    assert supervisor.fault.startswith('controller stall: the node did not run for 0.35 s')
+    stop = supervisor.on_tick(t + 0.35)                     # the queues not read yet
+    assert stop == DriveCommand(max(last.v - STOP_STEP, 0.0), last.delta)
+    assert list(supervisor.faults) == ['controller stall']     # no input is blamed
+    x = START + 0.07 + last.v * 0.35
+    back = stand(supervisor, x, t + 0.35, RECOVERY + 2 * T)
+    assert supervisor.fault == '' and back[-1].v > 0.0
+    assert all(c.v < last.v for c in back)
+
+
+def test_a_stall_without_a_goal_is_no_fault() -> None:
+    supervisor = Supervisor.from_params(PARAMS)
+    feedback(supervisor, START, 0.0)
+    supervisor.on_stall(1.0)
+    assert supervisor.fault == '' and supervisor.on_tick(1.0) is None
 
 
 def test_a_reached_goal_holds_zero_through_faults_until_the_next_goal() -> None:

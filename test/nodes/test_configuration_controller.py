@@ -10,6 +10,7 @@ from __future__ import annotations
 from collections.abc import Iterator
 import itertools
 import math
+import signal
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
@@ -288,6 +289,29 @@ def test_a_stale_pose_stops_the_truck_until_poses_return(rig: Rig) -> None:
     assert v_delta(answers[RECOVERY_POSES // 2])[0] == 0.0     # fixes must agree a while
     assert v_delta(answers[-1])[0] > 0.0
     rig.spin_until(lambda: rig.statuses[-1].level == DiagnosticStatus.OK, 'an OK status')
+
+
+def test_a_stalled_controller_says_so_and_blames_no_input(rig: Rig) -> None:
+    """SIGSTOP for 0.375 s while the poses and the wheels go on: a stall, not a stale input."""
+    v = v_delta(rig.start_driving())[0]
+    assert v > 0.5
+    faults_seen = int(rig.status_values()['faults_seen'])
+    rig.process.proc.send_signal(signal.SIGSTOP)
+    try:
+        for _ in range(3):                          # the truck rolls on as commanded
+            msg = rig.pose_msg(Pose2D(rig.x, 0.0, 0.0))
+            rig.sent = rig.wheels(), rig.stamp_ns
+            rig.pose_pub.publish(msg)
+            rig.spin_for(T)
+            rig.x += v * T
+    finally:
+        rig.process.proc.send_signal(signal.SIGCONT)
+    speeds = [v_delta(a)[0] for a in rig.drive(RECOVERY_POSES + 8)]
+    assert speeds[0] < v and 0.0 in speeds and speeds[-1] > 0.0    # stopped, then on again
+    log = rig.process.output()
+    assert 'stopping the truck: controller stall: the node did not run for' in log
+    assert 'stale' not in log[log.rindex('controller stall'):]      # no input blamed
+    assert int(rig.status_values()['faults_seen']) == faults_seen + 2   # and "recovering"
 
 
 def test_stale_feedback_stops_the_truck(rig: Rig) -> None:
