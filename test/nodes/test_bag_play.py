@@ -99,7 +99,7 @@ def test_a_live_controller_fed_by_bag_play_gives_the_recorded_commands(
         return all(s in live for s in after_goal)
     ros.spin_until(answered, 'the controller to answer every pose after the goal', 10.0)
     matched = [s for s in recorded if s in live]
-    assert len(matched) >= len(poses) - 3
+    assert len(matched) >= sum(s in recorded for s in poses) - 3   # every answer to a pose
     for stamp in matched:
         (w_live, d_live), (w_bag, d_bag) = live[stamp], recorded[stamp]
         assert abs(w_live - w_bag) <= FLOAT_PRECISION and abs(d_live - d_bag) <= FLOAT_PRECISION

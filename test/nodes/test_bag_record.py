@@ -100,7 +100,11 @@ def test_records_the_live_loop_with_types_and_qos(tmp_path_factory) -> None:
         commands[stamp_ns(msg.header.stamp)] = (msg.velocity[1], msg.position[0])
     answered = {s: c for s, c in run.commands.items() if s in set(stamps)}
     assert {s: c for s, c in commands.items() if s in answered} == answered
-    assert len(answered) >= len(stamps) - 1
+    # Every pose answered from the first answer on. Before it, discovery may still be matching
+    # the controller's side of pose and drive_command (its first 4 poses once in CI): the
+    # graph counts seen from here say only that this side has matched.
+    first = next(i for i, s in enumerate(stamps) if s in answered)
+    assert first < 10 and len(answered) >= len(stamps) - first - 1
     # Bag timestamps are the receive times: just after each pose's stamp.
     for (received, _), pose in zip(bag[f'{NAMESPACE}/pose'], poses, strict=True):
         assert 0 <= received - stamp_ns(pose.header.stamp) < 10**9
