@@ -365,9 +365,15 @@ def test_sigint_stops_the_driver_cleanly_without_log_flood(rig: Rig) -> None:
     assert len(warned.get('port', [])) == 1, output
     for kind, stamps in warned.items():
         assert all(b - a >= LOG_INTERVAL for a, b in itertools.pairwise(stamps)), (kind, output)
-    faults = sum(rig.counter('serial link', key) for key in ('timeouts', 'bcc_errors',
-                                                            'device_errors', 'port_errors'))
-    assert faults > 2 * sum(map(len, warned.values())), output
+    # Each of these came several in one episode (FAULT_CASES): fewer lines than faults, kind
+    # by kind (a total against twice the lines, as before, hung on how many timeouts and port
+    # errors the other tests happened to add: 12 against 12 once in CI).
+    for kind, counted in {'bcc': ('serial link', 'bcc_errors'),
+                          'timeout': ('serial link', 'timeouts'),
+                          'device_error': ('serial link', 'device_errors'),
+                          'no_fix': ('position quality', 'invalid_fixes'),
+                          'low_quality': ('position quality', 'low_quality_fixes')}.items():
+        assert 0 < len(warned.get(kind, [])) < rig.counter(*counted), (kind, output)
 
 
 # ---------------------------------------------------------------------------------------------
