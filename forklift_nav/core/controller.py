@@ -222,15 +222,18 @@ class ConfigurationController(FinalApproach):
         self._reached_before_fault = False
         self.mode = Mode.IDLE
 
-    def fault(self, dt: float | None = None) -> DriveCommand:
+    def fault(self, dt: float | None = None, measured_v: float | None = None) -> DriveCommand:
         """A fault stop: decelerate at `limits.fault_deceleration` over `dt` (None: T).
 
         Called for every command while the fault lasts; `resume` when the cause is gone.
+        `measured_v`, the drive's fresh measured speed, where it is known: the stop never
+        asks for more (`limits.stop_command`).
         """
         if self.mode is not Mode.STOPPED:
             self._reached_before_fault = self.mode is Mode.REACHED
         self.mode = Mode.STOPPED
-        self.command = stop_command(self.command, self.config.limits, self._interval(dt))
+        self.command = stop_command(self.command, self.config.limits, self._interval(dt),
+                                    measured_v)
         return self.command
 
     def seed(self, measured: DriveCommand) -> None:

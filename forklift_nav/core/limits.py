@@ -63,15 +63,29 @@ def clamp(value: float, bound: float) -> float:
     return bound if value > bound else -bound if value < -bound else value
 
 
-def stop_command(previous: DriveCommand, limits: Limits, period: float) -> DriveCommand:
+def stop_command(previous: DriveCommand, limits: Limits, period: float,
+                 measured_v: float | None = None) -> DriveCommand:
     """One period of a controlled stop: v towards 0 at `fault_deceleration`, the wheel held.
 
     A category-1 stop in the sense of ISO 3691-4: the drive brakes the truck under control
     (from 1.5 m/s at 1.5 m/s^2: 1 s, 0.75 m), then stands; the PLC's e-stop chain and its
-    watchdog act on their own (docs/plc-protocol.md).
+    watchdog act on their own (docs/plc-protocol.md). A truck already slower than the ramp
+    (`measured_v`: the PLC bridge braked while the controller stalled, a trip) is followed
+    down, never asked to speed up to it: the bridge re-arms toward any set point at a_max.
     """
-    return DriveCommand(slew(previous.v, 0.0, limits.fault_deceleration * period),
+    v = slew(previous.v, 0.0, limits.fault_deceleration * period)
+    return DriveCommand(v if measured_v is None else toward_zero(v, measured_v),
                         previous.delta)
+
+
+def toward_zero(current: float, target: float) -> float:
+    """The speed nearer standstill of the two (0 if they have opposite signs).
+
+    A stop is never delayed: the part of a change that slows the wheel down is taken at once.
+    """
+    if current * target <= 0.0:
+        return 0.0
+    return current if abs(current) < abs(target) else target
 
 
 def slew(current: float, target: float, max_step: float) -> float:

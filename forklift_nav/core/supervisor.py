@@ -345,7 +345,8 @@ class Supervisor:
         """One command of the controlled stop, over the time since the last command."""
         dt = None if self._last_command_time is None else now - self._last_command_time
         self._last_command_time = now
-        return self.controller.fault(dt)
+        fresh = self.measured is not None and STALE_FEEDBACK not in self.faults
+        return self.controller.fault(dt, self.measured.v if fresh else None)
 
     # --- status ------------------------------------------------------------------------
 

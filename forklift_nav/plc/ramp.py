@@ -12,19 +12,9 @@ Speeds in m/s, steps in m/s per call (the rate times the time since the last cal
 """
 from __future__ import annotations
 
-from forklift_nav.core.limits import slew
+from forklift_nav.core.limits import slew, toward_zero
 
 A_STOP = 1.5    # [m/s^2] the PLC's ramp (a category-1 stop): equal to limits.fault_deceleration
-
-
-def toward_zero(current: float, target: float) -> float:
-    """The speed nearer standstill of the two (0 if they have opposite signs).
-
-    A stop is never delayed: the part of a change that slows the wheel down is taken at once.
-    """
-    if current * target <= 0.0:
-        return 0.0
-    return current if abs(current) < abs(target) else target
 
 
 def ramp_toward(current: float, target: float, max_step: float) -> float:

@@ -226,6 +226,21 @@ def test_a_stall_longer_than_a_timeout_is_its_own_fault_until_the_fixes_agree() 
     assert all(c.v < last.v for c in back)
 
 
+def test_a_fault_stop_follows_a_truck_already_slower_than_its_ramp() -> None:
+    """The bridge braked during a stall: the stop goes down to the wheels, never up to them."""
+    supervisor = with_goal()
+    last = drive(supervisor, 8)[-1]
+    t = 7 * T
+    assert last.v > 0.5
+    supervisor.on_stall(0.4)
+    feedback(supervisor, START + 0.08, t + 0.4, v=0.1)       # what waited: the braked wheel
+    stop = supervisor.on_tick(t + 0.4)
+    assert stop == DriveCommand(0.1, last.delta)             # not last.v - STOP_STEP
+    feedback(supervisor, START + 0.09, t + 0.44, v=0.12)     # a wheel that rolls on a little
+    assert supervisor.on_tick(t + 0.44).v == pytest.approx(     # then its ramp from there
+        0.1 - PARAMS['limits.fault_deceleration'] * 0.04)
+
+
 def test_a_stall_without_a_goal_is_no_fault() -> None:
     supervisor = Supervisor.from_params(PARAMS)
     feedback(supervisor, START, 0.0)

@@ -373,7 +373,11 @@ def test_the_speed_telegram_is_sent_only_while_the_feedback_is_fresh(make,
     wait_until(lambda: rig.snapshot().feedback_age > 0.35, 'the feedback to age')
     rig.wait_for_fixes(3)
     speed = [t for t, code in rig.requests if code == telegram]
-    assert len(speed) >= 3 and all(submitted < t < submitted + 0.3 + 0.05 for t in speed)
+    assert speed and all(submitted < t < submitted + 0.3 + 0.05 for t in speed)
+    # Every poll while the feedback is fresh carries it (away from both ends of the window,
+    # where a poll decided on the other side can land); how many fit is the scheduler's.
+    fresh = [code for t, code in rig.requests if submitted + 0.1 < t < submitted + 0.25]
+    assert set(fresh) <= {telegram}
     later = [code for t, code in rig.requests if t > submitted + 0.35]
     assert len(later) >= 3 and set(later) == {'PP'}
     decoded = rig.emulator.last_speed
