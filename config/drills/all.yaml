@@ -8,4 +8,4 @@ faults:
   - {kind: pose_rate, at: 18.0, hz: 25.0, duration: 3.0}
   - {kind: plc_unplug, at: 26.0, duration: 2.0}
   - {kind: kill, node: plc_bridge, at: 33.0, restart_after: 2.0}
-  - {kind: pause, node: configuration_controller, at: 41.0, duration: 2.0}
+  - {kind: pause, node: configuration_controller, at: 44.0, duration: 2.0}

@@ -371,7 +371,8 @@ def test_the_speed_telegram_is_sent_only_while_the_feedback_is_fresh(make,
     submitted = time.monotonic()
     rig.session.submit_feedback(0.5, -0.1, 0.2)
     wait_until(lambda: rig.snapshot().feedback_age > 0.35, 'the feedback to age')
-    rig.wait_for_fixes(3)
+    wait_until(lambda: sum(t > submitted + 0.35 for t, _ in rig.requests) >= 3,
+               'three polls after the feedback aged')
     speed = [t for t, code in rig.requests if code == telegram]
     assert speed and all(submitted < t < submitted + 0.3 + 0.05 for t in speed)
     # Every poll while the feedback is fresh carries it (away from both ends of the window,
