@@ -119,13 +119,18 @@ class Rig(RosTestNode):
         self.goal_pub.publish(msg)
         return self.spin_until(lambda: self.statuses and self.statuses[-1], 'a status')
 
-    def answer(self, pose: Pose2D) -> JointState:
-        """Publish the wheels at the pose's stamp, then the pose; the command answering it."""
+    def send_pose(self, pose: Pose2D) -> PoseStamped:
+        """Publish the wheels at the pose's stamp, then the pose; the pose sent."""
         msg = self.pose_msg(pose)
         self.sent = self.wheels(), self.stamp_ns
         self._publish_feedback()
-        self.commands.clear()
         self.pose_pub.publish(msg)
+        return msg
+
+    def answer(self, pose: Pose2D) -> JointState:
+        """`send_pose`; the command answering it (it comes in while this node spins)."""
+        msg = self.send_pose(pose)
+        self.commands.clear()
         answer = self.spin_until(lambda: next(
             (c for c in self.commands if c.header.stamp == msg.header.stamp), None),
             'the command answering a pose')
@@ -299,9 +304,7 @@ def test_a_stalled_controller_says_so_and_blames_no_input(rig: Rig) -> None:
     rig.process.proc.send_signal(signal.SIGSTOP)
     try:
         for _ in range(3):                          # the truck rolls on as commanded
-            msg = rig.pose_msg(Pose2D(rig.x, 0.0, 0.0))
-            rig.sent = rig.wheels(), rig.stamp_ns
-            rig.pose_pub.publish(msg)
+            rig.send_pose(Pose2D(rig.x, 0.0, 0.0))
             rig.spin_for(T)
             rig.x += v * T
     finally:
