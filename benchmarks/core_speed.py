@@ -7,6 +7,8 @@
 - supervision overhead: the same drive through `Supervisor` (the pose check against the wheel
   odometry, fed the feedback samples of each pose as the PLC sends them) against the bare
   controller, in % of the controller's time per step (target <= 20 %, the safety issue);
+- pose check per fix: `PoseCheck.check` alone on the same drive's fixes and odometry
+  (target <= 50 us of CPU, the pose-integrity issue);
 - simulator speed: one 60 s scenario, closed loop, as a real-time factor (target >= 200x);
 - Monte Carlo throughput: 500 trucks in one batch, simulated truck-seconds per wall second,
   the best of 3 batches (`sim.montecarlo.throughput`; target >= 20 000).
@@ -22,6 +24,7 @@ from forklift_nav.core.controller import Mode
 from forklift_nav.core.drive_joints import DriveState
 from forklift_nav.core.geometry import Pose2D, yaw_to_quaternion
 from forklift_nav.core.parameters import CONTROLLER
+from forklift_nav.core.pose_check import PoseCheck, PoseCheckConfig
 from forklift_nav.core.supervisor import Supervisor, SupervisorConfig
 from forklift_nav.sim.montecarlo import throughput
 from forklift_nav.sim.plant import PlantParams, Truck
@@ -32,8 +35,11 @@ FEEDBACK_INTERVAL = 0.04     # [s] the PLC's feedback period
 
 
 def _stamps(k: int, j: int, period: float) -> tuple[float, float]:
-    """Feedback sample j before pose k, and pose k: their times [s] (stamps alike)."""
-    return k * period + FEEDBACK_INTERVAL * j, (k + 1) * period
+    """Feedback sample j before pose k, and pose k: their times [s] (stamps alike).
+
+    Sample j was taken (j + 1) feedback intervals after pose k - 1, at k T.
+    """
+    return k * period + FEEDBACK_INTERVAL * (j + 1), (k + 1) * period
 
 
 def recorded_drive() -> Drive:
@@ -107,6 +113,35 @@ def supervised_step_us(drive: Drive, repeats: int = 5) -> tuple[float, int]:
     return statistics.median(times), faults
 
 
+def pose_check_us(drive: Drive, repeats: int = 5) -> float:
+    """Median over `repeats` of the CPU time of one `PoseCheck.check` on the drive's fixes.
+
+    The fixes and the odometry at their stamps are taken from a supervised replay of the
+    drive first, so that only the check is timed.
+    """
+    params = CONTROLLER.resolve()
+    calls: list[tuple[object, ...]] = []
+    check = PoseCheck.check
+
+    def record(self: PoseCheck, *args: object) -> bool:
+        calls.append(args)
+        return check(self, *args)
+
+    PoseCheck.check = record          # type: ignore[method-assign]
+    try:
+        supervised_step_us(drive, repeats=1)
+    finally:
+        PoseCheck.check = check       # type: ignore[method-assign]
+    times = []
+    for _ in range(repeats):
+        pose_check = PoseCheck(PoseCheckConfig.from_params(params))
+        t0 = time.process_time()
+        for args in calls:
+            pose_check.check(*args)   # type: ignore[arg-type]
+        times.append((time.process_time() - t0) / len(calls) * 1e6)
+    return statistics.median(times)
+
+
 def real_time_factor(repeats: int = 5) -> float:
     """Simulated seconds per wall second of one 60 s scenario, median over `repeats` runs."""
     times = []
@@ -118,7 +153,7 @@ def real_time_factor(repeats: int = 5) -> float:
 
 
 def main() -> int:
-    """Run the three benchmarks and print their results, as text or JSON."""
+    """Run the benchmarks and print their results, as text or JSON."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--json', action='store_true')
     args = parser.parse_args()
@@ -128,6 +163,7 @@ def main() -> int:
     report = {'controller_step_us': bare, 'supervised_step_us': supervised,
               'supervision_overhead_percent': 100.0 * (supervised - bare) / bare,
               'supervision_faults': faults,
+              'pose_check_us': pose_check_us(drive),
               'scenario_real_time_factor': real_time_factor(),
               'batch_truck_seconds_per_second': throughput()}
     if args.json:
@@ -137,6 +173,7 @@ def main() -> int:
         print(f"supervised step:       {report['supervised_step_us']:8.1f} us   "
               f"(+{report['supervision_overhead_percent']:.0f} %, target <= 20 %; "
               f"{faults} faults on the honest drive)")
+        print(f"pose check per fix:    {report['pose_check_us']:8.1f} us   (target <= 50, CPU)")
         print(f"60 s scenario:         {report['scenario_real_time_factor']:8.0f} x    "
               '(target >= 200 x real time)')
         print(f"500-truck Monte Carlo: {report['batch_truck_seconds_per_second']:8.0f} "

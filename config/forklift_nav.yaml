@@ -50,10 +50,11 @@
     goal_senders: ''          # e.g. 'send_goal, rviz2': only these may publish goal_pose; '': anyone
     pose_timeout: 0.3         # [s] no pose for this long: stop, fault
     feedback_timeout: 0.25    # [s] no drive_feedback (25 Hz) for this long with a goal: stop, fault
-    pose_check:               # each fix against the wheel odometry (README "Safety")
-      position_margin: 0.15   # [m] two fixes' noise (2 x 0.01) and their timing against the wheels
-      heading_margin: 0.1     # [rad]
-      slip: 0.1               # [1/m] added per metre rolled since the last trusted fix
+    pose_check:               # each fix against the wheel odometry (docs/pose_integrity.md)
+      stamp_jitter: 0.01      # [s] sigma of a fix stamp: the fix is off by the speed times it
+      wheel_slip: 0.01        # [1/m] sigma of the odometry per metre rolled (along, heading)
+      heading_slip: 0.01      # sigma of the odometry heading per radian turned
+      slip_angle: 0.15        # [rad] largest slip angle at O_b while turning (Section 5.1: 0.1)
       recovery_time: 1.0      # [s] after a fault, fixes agree this long before the truck moves
     workspace:                # goals outside are refused [m]
       x_min: -50.0

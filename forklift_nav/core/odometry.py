@@ -24,6 +24,10 @@ from forklift_nav.core.geometry import Pose2D
 
 HISTORY = 2.0        # [s] of samples kept for `at`
 EXTRAPOLATE = 0.2    # [s] a stamp this far past the last sample is extrapolated at its speed
+# [s] between two samples further apart the path is not known (a paused node read only the
+# newest samples): a straight interpolation across a stop at 1.5 m/s^2 is off by a g^2 / 8,
+# 7.5 mm at 0.2 s, the fixes' own noise.
+INTERPOLATE = 0.2
 
 
 class OdometrySample(NamedTuple):
@@ -35,13 +39,30 @@ class OdometrySample(NamedTuple):
     turned: float         # [rad] sum of |heading changes| since the start
     v: float              # [m/s] measured wheel speed
     delta: float          # [rad] measured steering angle
+    # [m] sum of |ds_w| |d delta| / 2 over the samples: the steering angle is taken as the mean
+    # of two samples, and how it moved between them is not known, so each roll's direction is
+    # off by up to half the change (a swing and a roll between two samples): O_b's position by
+    # up to this, its heading by this over the wheelbase (`core.pose_check` allows for it).
+    spread: float = 0.0
+    # [m] the same for this sample alone, moved on past the newest sample (`WheelOdometry.at`):
+    # the steering may swing and the wheel speed up meanwhile. Not summed: the next sample
+    # measures what really happened.
+    guess: float = 0.0
 
 
 class WheelOdometry:
-    """Feed `update` with every `drive_feedback` sample; read `latest` or `at(stamp)`."""
+    """Feed `update` with every `drive_feedback` sample; read `latest` or `at(stamp)`.
 
-    def __init__(self, wheelbase: float) -> None:
+    `steering_rate` [rad/s] and `acceleration` [m/s^2] are how fast the steering and the
+    wheel's speed may change (the limits): past the newest sample the wheel may have swung and
+    sped up by that much, which an extrapolated sample's `guess` says.
+    """
+
+    def __init__(self, wheelbase: float, steering_rate: float = 0.0,
+                 acceleration: float = 0.0) -> None:
         self.wheelbase = wheelbase
+        self.steering_rate = steering_rate
+        self.acceleration = acceleration
         self._history: deque[OdometrySample] = deque()
         self._wheel_angle = 0.0
 
@@ -63,9 +84,10 @@ class WheelOdometry:
         else:
             ds_w = wheel_radius * (state.wheel_angle - self._wheel_angle)
             pose, ds = roll(last.pose, ds_w, 0.5 * (last.delta + state.delta), self.wheelbase)
+            spread = 0.5 * abs(ds_w * (state.delta - last.delta))
             sample = OdometrySample(max(stamp_ns, last.stamp_ns), pose, last.distance + ds,
                                     last.turned + abs(pose.theta - last.pose.theta),
-                                    state.v, state.delta)
+                                    state.v, state.delta, last.spread + spread)
         self._wheel_angle = state.wheel_angle
         self._history.append(sample)
         while sample.stamp_ns - self._history[0].stamp_ns > HISTORY * 1e9:
@@ -98,7 +120,30 @@ class WheelOdometry:
 
         pose = Pose2D(*(between(a, b) for a, b in zip(before.pose, after.pose, strict=True)))
         return OdometrySample(stamp_ns, pose, between(before.distance, after.distance),
-                              between(before.turned, after.turned), after.v, after.delta)
+                              between(before.turned, after.turned), after.v, after.delta,
+                              between(before.spread, after.spread))
+
+    def measured_at(self, stamp_ns: int) -> OdometrySample | None:
+        """`at`, where the samples measured the stamp; None where they did not.
+
+        None before the oldest sample kept, more than EXTRAPOLATE past the newest, or between
+        two samples more than INTERPOLATE apart: what the pose check compares a fix with
+        (`core.pose_check`) must be what the wheels measured, not a guess.
+        """
+        if not self._history or stamp_ns < self._history[0].stamp_ns:
+            return None
+        newest = self._history[-1]
+        if stamp_ns >= newest.stamp_ns:
+            return (None if (stamp_ns - newest.stamp_ns) * 1e-9 > EXTRAPOLATE
+                    else self._moved_on(newest, stamp_ns))
+        after = newest
+        for before in reversed(self._history):
+            if before.stamp_ns <= stamp_ns:
+                break
+            after = before
+        if (after.stamp_ns - before.stamp_ns) * 1e-9 > INTERPOLATE:
+            return None
+        return self.at(stamp_ns)
 
     def known_at(self, stamp_ns: int) -> OdometrySample | None:
         """The odometry at a stamp from the samples up to it only, the last moved on.
@@ -118,7 +163,9 @@ class WheelOdometry:
         pose, ds = roll(sample.pose, sample.v * h, sample.delta, self.wheelbase)
         return OdometrySample(stamp_ns, pose, sample.distance + ds,
                               sample.turned + abs(pose.theta - sample.pose.theta),
-                              sample.v, sample.delta)
+                              sample.v, sample.delta, sample.spread,
+                              0.5 * (abs(sample.v) * self.steering_rate + self.acceleration)
+                              * h * h)
 
 
 def roll(pose: Pose2D, ds_w: float, delta: float, wheelbase: float) -> tuple[Pose2D, float]:

@@ -89,12 +89,14 @@ CONTROLLER = Schema('configuration_controller', (
           1.0, read_only=True),
     Param('feedback_timeout', 0.25, 'no drive_feedback for this long with a goal: stop, fault',
           's', 0.05, 1.0, read_only=True),
-    Param('pose_check.position_margin', 0.15, 'a fix further than this (+ slip) from where '
-          'the wheels put the truck: stop', 'm', 0.03, 0.5, read_only=True),
-    Param('pose_check.heading_margin', 0.1, 'the same in heading', 'rad', 0.01, 0.5,
-          read_only=True),
-    Param('pose_check.slip', 0.1, 'what slip may add to the margins per metre rolled',
-          '1/m', 0.01, 0.3, read_only=True),
+    Param('pose_check.stamp_jitter', 0.01, 'sigma of a fix stamp against the wheels: the fix '
+          'is off by the speed times it', 's', 0.001, 0.1, read_only=True),
+    Param('pose_check.wheel_slip', 0.01, 'sigma of the wheel odometry per metre rolled, along '
+          'the truck and in heading', '1/m', 0.002, 0.1, read_only=True),
+    Param('pose_check.heading_slip', 0.01, 'sigma of the odometry heading per radian turned',
+          '', 0.002, 0.1, read_only=True),
+    Param('pose_check.slip_angle', 0.15, 'largest slip angle at O_b while turning (Section 5.1: '
+          '0.1)', 'rad', 0.02, 0.35, read_only=True),
     Param('pose_check.recovery_time', 1.0, 'after a fault, fixes agree this long before the '
           'truck moves', 's', 0.2, 10.0, read_only=True),
     *(Param(f'workspace.{name}', default, f'goals with {name[0]} {side} are refused', 'm',

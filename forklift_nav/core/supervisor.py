@@ -103,7 +103,9 @@ class Supervisor:
         self.config = config
         self.faults: dict[str, str] = {}        # kind -> what is wrong, while it lasts
         self.last_refusal = ''
-        self.odometry = WheelOdometry(controller.config.wheelbase)
+        limits = controller.config.limits
+        self.odometry = WheelOdometry(controller.config.wheelbase, limits.delta_rate_max,
+                                      max(limits.a_max, limits.fault_deceleration))
         self.pose_check = PoseCheck(config.pose_check)
         self.measured: DriveState | None = None
         self._last_pose_time: float | None = None
@@ -233,8 +235,14 @@ class Supervisor:
         dt = self._interval(now, stamp_ns)
         self._last_pose_time, self._last_stamp_ns = now, stamp_ns
         self._check_feedback(now)
-        odometry = self.odometry.at(stamp)
-        if self.pose_check.check(pose, stamp, odometry):
+        odometry = self.odometry.measured_at(stamp)
+        if STALE_FEEDBACK in self.faults or (odometry is None
+                                             and self.odometry.latest is not None):
+            # The wheels have not said where the truck went since: nothing to check the fix
+            # against, so it drives nothing (the fixes agree anew once they are back).
+            self.pose_check.distrust()
+            self._raise(POSE_CHECK, 'pose check: no wheel odometry at the fix')
+        elif self.pose_check.check(pose, stamp, odometry):
             self.faults.pop(POSE_CHECK, None)
             self.faults.pop(STALL, None)
         else:

@@ -32,6 +32,7 @@ from typing import Self
 from forklift_nav import nav200
 from forklift_nav.core.geometry import Pose2D, wrap_angle
 from forklift_nav.nav200 import CorruptFrame, Position, Telegram
+from forklift_nav.nav200.offset_ramp import OffsetRamp
 from forklift_nav.ports.pty_device import PtyDevice
 
 PoseSource = Callable[[], Sequence[float]]
@@ -91,7 +92,8 @@ class Nav200Emulator:
     `mount` is the scanner head's (x, y, yaw) in the truck frame at O_b, as the driver's
     `mount_x/mount_y/mount_yaw`. `quality` and `reflectors` are what each fix reports, `frozen`
     answers with the last fix bit for bit, `offset` (dx, dy, dtheta) is added to the head's pose
-    in the layer frame (fault drills); all can be changed at any time. `strict` refuses to
+    in the layer frame (fault drills; its `target`, grown in over its `ramp`); all can be
+    changed at any time. `strict` refuses to
     switch between two non-standby modes (the real device may or may not: *uncertain*).
     `scan_period` > 0 gives one fix per scan-head revolution (e.g. 0.125 s), answered as
     `scan_answer` says (`SCAN_ANSWERS`); 0 measures and answers at once. `setup_delay` holds
@@ -117,7 +119,7 @@ class Nav200Emulator:
         self.mount = Pose2D(*(float(v) for v in mount))
         self.quality = quality
         self.reflectors = reflectors
-        self.frozen, self.offset = False, Pose2D(0.0, 0.0, 0.0)
+        self.frozen, self.offset = False, OffsetRamp()
         self._last_fix: tuple[Pose2D, Position] | None = None
         self._scan: tuple[int, float, float, Pose2D, Position] | None = None
         self.strict = strict
@@ -375,7 +377,7 @@ class Nav200Emulator:
         quality = self.quality if quality is None else quality
         try:
             truck = Pose2D(*(float(v) for v in self.pose_source()))
-            head, (dx, dy, dtheta) = nav200.scanner_pose(truck, self.mount), self.offset
+            head, (dx, dy, dtheta) = nav200.scanner_pose(truck, self.mount), self.offset.now()
             position = Position(head.x + dx, head.y + dy, wrap_angle(head.theta + dtheta),
                                 quality, self.reflectors)
             if position.is_valid:

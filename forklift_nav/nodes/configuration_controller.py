@@ -324,6 +324,8 @@ class ConfigurationControllerNode(Node):
                     'feedback_refused': sup.feedback_refused,
                     'faults': '; '.join(sup.faults.values()), 'faults_seen': sup.faults_seen,
                     'pose_disagreement': sup.pose_check.disagreement,
+                    'pose_statistic': sup.pose_check.statistic,
+                    'pose_drift': sup.pose_check.drift,
                     'pose_trusted': sup.pose_check.trusted})
 
     def _publish_status(self) -> None:

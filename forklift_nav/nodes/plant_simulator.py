@@ -18,7 +18,8 @@ simulated seconds since; /clock's time in direct mode): speeds and accelerations
 model, not from differentiated, jittered samples. For fault drills (`bringup --drill`), in
 hardware mode the services `~/nav200_connected` and `~/plc_connected` (std_srvs/SetBool) pull
 and plug back the emulated serial cables, and the run-time parameters `drill.pose_freeze` and
-`drill.pose_offset_{x,y,theta}` freeze or offset what the NAV200 emulator reports.
+`drill.pose_offset_{x,y,theta}` freeze or offset what the NAV200 emulator reports (an offset
+grown in over `drill.pose_offset_ramp` seconds).
 """
 from __future__ import annotations
 
@@ -97,16 +98,18 @@ class PlantSimulator(Node):
         if self.nav200 is None:
             return
         self.nav200.frozen = bool(values['drill.pose_freeze'])
-        self.nav200.offset = Pose2D(values['drill.pose_offset_x'],
-                                    values['drill.pose_offset_y'],
-                                    values['drill.pose_offset_theta'])
+        self.nav200.offset.ramp = values['drill.pose_offset_ramp']
+        self.nav200.offset.target = Pose2D(values['drill.pose_offset_x'],
+                                           values['drill.pose_offset_y'],
+                                           values['drill.pose_offset_theta'])
         rate = values['drill.pose_rate']
         self.nav200.scan_period = 1.0 / rate if rate > 0.0 else values['nav200_scan_period']
         if changes:
+            offset = self.nav200.offset.target
             self.get_logger().warning(
                 f'drill: NAV200 {"frozen" if self.nav200.frozen else "live"}, offset '
-                f'({self.nav200.offset.x:g} m, {self.nav200.offset.y:g} m, '
-                f'{self.nav200.offset.theta:g} rad)')
+                f'({offset.x:g} m, {offset.y:g} m, {offset.theta:g} rad, grown in over '
+                f'{self.nav200.offset.ramp:g} s)')
 
     # --- hardware mode -----------------------------------------------------------------
 

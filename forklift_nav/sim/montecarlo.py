@@ -9,11 +9,12 @@ is judged on the second, so that controllers without a "reached" state (the bare
 peers) are judged alike. `supervised=True` puts each of our controllers behind the
 node's `core.supervisor.Supervisor`, fed with the PLC's feedback every `FEEDBACK_PERIOD` and the
 stamped poses, so that a batch shows the checks raise no fault on honest, noisy, slipping
-drives (`faults` counts them).
+drives (`faults` counts them), and, with `disturb` adding offsets to the fixes, which wrong
+fixes they find and when (`first_fault_at`).
 """
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 import math
 import time
@@ -32,6 +33,9 @@ FEEDBACK_PERIOD = 0.04   # [s] the PLC's feedback frames (docs/plc-protocol.md, 
 STANDING = 1e-3          # [m/s] a reached truck slower stands (the PD holds it within 1e-4): done
 
 Case = tuple[tuple[float, float, float], tuple[float, float, float]]
+# Offsets (3 x active trucks: x, y [m], theta [rad] in `map`) added to the fixes at sample
+# time t; `active` indexes the cases still simulated, `truck` is the batch's plant.
+Disturbance = Callable[[float, np.ndarray, 'Truck', Sequence[Any]], np.ndarray]
 
 
 def random_cases(n: int, seed: int = 0, half_width: float = 5.0) -> list[Case]:
@@ -57,6 +61,8 @@ class BatchResult:
     path_length: np.ndarray
     direction_switches: np.ndarray
     faults: np.ndarray                    # faults the supervisor raised (0 when not supervised)
+    first_fault_at: np.ndarray            # [s] the supervisor's first fault (NaN: none)
+    first_fault: list[str]                # what it said ('' for none)
 
     @property
     def within_tolerance(self) -> np.ndarray:
@@ -67,11 +73,15 @@ class BatchResult:
 def run_batch(cases: Sequence[Case], *, law: str = 'robust', duration: float = 60.0,
               noise: bool = True, noise_model: str = 'per-sample', slip: bool = True,
               seed: int = 0, plant: PlantParams | None = None, supervised: bool = False,
-              **overrides: Any) -> BatchResult:
+              disturb: Disturbance | None = None, **overrides: Any) -> BatchResult:
     """Simulate every case for `duration` seconds; `overrides` go to the controllers.
 
     The tolerance is the controllers' (`xy_tolerance`, `yaw_tolerance`, overridable here).
+    `disturb` (supervised only) is called at every sample with the controllers of the active
+    trucks and returns the offsets of their fixes; every truck then runs for `duration`.
     """
+    if disturb is not None and not supervised:
+        raise ValueError('disturb tests the supervisor: it needs supervised=True')
     plant = plant or PlantParams.from_config()
     first = make_controller(law, **overrides)
     xy_tolerance, yaw_tolerance = first.config.xy_tolerance, first.config.yaw_tolerance
@@ -97,6 +107,8 @@ def run_batch(cases: Sequence[Case], *, law: str = 'robust', duration: float = 6
     last_sign = np.zeros(n)
     entered = np.full(n, np.nan)
     reached_at = np.full(n, np.nan)
+    fault_at = np.full(n, np.nan)
+    fault_text = [''] * n
     xy_error, yaw_error = _errors(truck, goals)
     # The trucks still simulated (indices into the cases): a truck that reports reached and
     # stands is done, its pose and errors final, and leaves the batch (`Truck.select`).
@@ -106,13 +118,20 @@ def run_batch(cases: Sequence[Case], *, law: str = 'robust', duration: float = 6
     for k in range(steps):
         t_k = sample_time(k, period, rate)
         # Python floats: the controllers' scalar math is several times slower on numpy's.
-        xs, ys, thetas = (a.tolist() for a in truck.measure())
+        measured = truck.measure()
+        if disturb is not None:
+            measured = tuple(np.asarray(m) + d for m, d in zip(
+                measured, disturb(t_k, active, truck, [controllers[i] for i in active]),
+                strict=True))
+        xs, ys, thetas = (a.tolist() for a in measured)
         odom_x, odom_y, odom_theta = (a.tolist() for a in truck.read_odometry())
         for j, i in enumerate(active.tolist()):
             controller = controllers[i]
             if supervised:
                 v_d[i], delta_d[i] = supervisors[i].on_pose(
                     'map', xs[j], ys[j], yaw_to_quaternion(thetas[j]), t_k, round(t_k * 1e9))
+                if supervisors[i].faults and math.isnan(fault_at[i]):
+                    fault_at[i], fault_text[i] = t_k, supervisors[i].fault
             elif controller.mode is not Mode.REACHED:   # a reached goal holds its command
                 v_d[i], delta_d[i] = controller.step(
                     Pose2D(xs[j], ys[j], thetas[j]), dt,
@@ -141,7 +160,7 @@ def run_batch(cases: Sequence[Case], *, law: str = 'robust', duration: float = 6
                                                     entered[active]), np.nan)
         done = (~np.isnan(reached_at[active]) & (v_cmd == 0.0)
                 & (np.abs(truck.actuators.v) < STANDING))
-        if done.any():
+        if done.any() and disturb is None:   # a disturbed truck is still checked when done
             truck.select(~done)
             active = active[~done]
             if active.size == 0:
@@ -151,7 +170,8 @@ def run_batch(cases: Sequence[Case], *, law: str = 'robust', duration: float = 6
     reached = np.array([c.mode is Mode.REACHED for c in controllers])
     return BatchResult(final_xy_error=xy_error, final_yaw_error=yaw_error, reached=reached,
                        time_to_reached=reached_at, time_to_within_tolerance=entered,
-                       path_length=path, direction_switches=switches, faults=faults)
+                       path_length=path, direction_switches=switches, faults=faults,
+                       first_fault_at=fault_at, first_fault=fault_text)
 
 
 def throughput(trucks: int = 500, duration: float = 60.0, runs: int = 3) -> float:

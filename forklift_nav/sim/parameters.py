@@ -62,6 +62,8 @@ DRILL = (
           -100.0, 100.0),
     Param('drill.pose_offset_theta', 0.0, 'hardware: added to the NAV200 heading', 'rad',
           -3.1416, 3.1416),
+    Param('drill.pose_offset_ramp', 0.0, 'hardware: a new offset grows in linearly over this '
+          'long (0: a jump)', 's', 0.0, 60.0),
     Param('drill.pose_rate', 0.0, 'hardware: the scan head makes fixes at this rate (0: one '
           'per nav200_scan_period)', 'Hz', 0.0, 100.0),
 )

@@ -7,14 +7,18 @@ the end of the run::
     faults:
       - {kind: pose_freeze, at: 4.0, duration: 2.0}     # the NAV200 repeats its last fix
       - {kind: pose_offset, at: 4.0, dx: 1.0, dy: 0.0, dtheta: 0.0}   # to the end
+      - {kind: pose_offset, at: 4.0, dx: 0.5, dy: 0.0, dtheta: 0.0, ramp: 2.0}  # grown in
+      - {kind: pose_offset, at: standing, dx: 0.0, dy: 0.06, dtheta: 0.0}  # see below
       - {kind: pose_rate, at: 4.0, hz: 25.0, duration: 3.0}           # nav200_driver's rate
       - {kind: nav200_unplug, at: 4.0, duration: 2.0}
       - {kind: plc_unplug, at: 4.0, duration: 2.0}
       - {kind: kill, node: plc_bridge, at: 4.0, restart_after: 2.0}  # SIGKILL, then again
       - {kind: pause, node: configuration_controller, at: 4.0, duration: 2.0}  # SIGSTOP/CONT
 
-`load_drill` refuses a bad file with a `DrillError` whose message is one line naming the file,
-the fault and the field. The ranges come from the parameters the drill sets (the driver's
+`at: standing` (a pose offset only) is the first time the controller stands in its final
+approach (its status says `holding` or `settling`); such a fault must be the only one on its
+switch. `load_drill` refuses a bad file with a `DrillError` whose message is one line naming
+the file, the fault and the field. The ranges come from the parameters the drill sets (the driver's
 `rate`, the simulator's `drill.pose_offset_*`), so a drill never asks a node for a value it
 would refuse. Two faults that work the same switch (the same cable, parameter or node) must not
 overlap in time: undoing one would undo the other.
@@ -36,7 +40,7 @@ from forklift_nav.sim.parameters import PLANT_SIMULATOR
 # kind: (required fields, optional fields), besides `kind` and `at`.
 KINDS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     'pose_freeze': ((), ('duration',)),
-    'pose_offset': (('dx', 'dy', 'dtheta'), ('duration',)),
+    'pose_offset': (('dx', 'dy', 'dtheta'), ('duration', 'ramp')),
     'pose_rate': (('hz',), ('duration',)),
     'nav200_unplug': ((), ('duration',)),
     'plc_unplug': ((), ('duration',)),
@@ -49,7 +53,10 @@ _RANGES: dict[str, Param] = {
     'dx': PLANT_SIMULATOR['drill.pose_offset_x'],
     'dy': PLANT_SIMULATOR['drill.pose_offset_y'],
     'dtheta': PLANT_SIMULATOR['drill.pose_offset_theta'],
+    'ramp': PLANT_SIMULATOR['drill.pose_offset_ramp'],
 }
+STANDING = 'standing'          # `at`: when the controller first stands in its final approach
+STANDS = ('holding', 'settling')   # the controller's modes that are such a stand
 SIMULATOR = 'plant_simulator'  # the truck itself: never killed or paused
 
 
@@ -62,25 +69,31 @@ class DrillFault:
     """One fault of a drill; times in s after the goal, offsets in m and rad."""
 
     kind: str
-    at: float
+    at: float                          # 0 for a fault `at: standing`: it may come at once
     duration: float | None = None      # None: to the end of the run
+    standing: bool = False             # at the first stand of the final approach
     node: str = ''                     # kill, pause
     dx: float = 0.0                    # pose_offset, map frame
     dy: float = 0.0
     dtheta: float = 0.0
+    ramp: float = 0.0                  # pose_offset: grown in over this long [s]
     hz: float = 0.0                    # pose_rate
     restart_after: float | None = None  # kill; None: never restarted
 
     @property
+    def span(self) -> float | None:
+        """How long it lasts [s]; None if to the end of the run."""
+        return self.restart_after if self.kind == 'kill' else self.duration
+
+    @property
     def end(self) -> float | None:
-        """When it is undone (s after the goal); None if it lasts to the end."""
-        span = self.restart_after if self.kind == 'kill' else self.duration
-        return None if span is None else self.at + span
+        """When it is undone (s after the goal); None to the end, or for an onset `standing`."""
+        return None if self.span is None or self.standing else self.at + self.span
 
     @property
     def persistent(self) -> bool:
         """It lasts to the end of the run."""
-        return self.end is None
+        return self.span is None
 
     @property
     def label(self) -> str:
@@ -164,6 +177,10 @@ def _fault(item: Any, nodes: Collection[str], where: str) -> DrillFault:
     for name, value in item.items():
         if name == 'node':
             values[name] = _node(value, nodes, where)
+        elif name == 'at' and value == STANDING:
+            if kind != 'pose_offset':
+                raise DrillError(f'{where}: at: {STANDING} is for a pose_offset only')
+            values.update(at=0.0, standing=True)
         elif name != 'kind':
             values[name] = _number(name, value, where)
     return DrillFault(**values)
@@ -203,6 +220,6 @@ def _check_overlaps(faults: list[DrillFault], source: str) -> None:
             if a.switch != b.switch:
                 continue
             a_end, b_end = (math.inf if f.end is None else f.end for f in (a, b))
-            if a.at < b_end and b.at < a_end:
+            if a.standing or b.standing or (a.at < b_end and b.at < a_end):
                 raise DrillError(f'{source}: fault {i + 1} ({a.label}) overlaps fault {j + 1} '
                                  f'({b.label}) on {a.switch}')

@@ -136,7 +136,8 @@ def fault_figures(injection: Injection, record: Record, window_end: float) -> di
     f = injection.fault
     onset = f.at if injection.onset is None else injection.onset
     out: dict[str, Any] = {
-        'kind': f.kind, 'node': f.node or None, 'at': f.at, 'end': f.end,
+        'kind': f.kind, 'node': f.node or None, 'at': 'standing' if f.standing else f.at,
+        'end': f.end, 'ramp': f.ramp,
         'persistent': f.persistent, 'onset': injection.onset, 'cleared': injection.cleared,
         'injected': injection.ok and injection.onset is not None, 'note': injection.note,
         'detected_after': None, 'detected_by': None, 'speed_at_onset': None,

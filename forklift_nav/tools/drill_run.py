@@ -8,13 +8,14 @@ with a persistent fault, the truck standing for `STAND_HOLD` after the last onse
 `forklift_nav.tools.drill_figures` and writes them as JSON with `--drill-report`.
 
 How each fault is made: pose_freeze and pose_offset through plant_simulator's `drill.*`
-parameters (SetParametersAtomically: an offset's three values at once), pose_rate through
-nav200_driver's `rate` and plant_simulator's `drill.pose_rate` (the driver polls and the
-emulated scan head makes fixes at that rate; both back to their start values after), the
-unplugs through plant_simulator's `~/nav200_connected` and `~/plc_connected`, kill and pause
-with SIGKILL (then a restart with the same command line: a restarted driver opens the same pty
-again) and SIGSTOP/SIGCONT. A restarted controller has forgotten the goal; it is sent again, as
-a fleet manager would.
+parameters (SetParametersAtomically: an offset's three values and its ramp at once; a fault
+`at: standing` when the controller's status first says it stands in its final approach),
+pose_rate through nav200_driver's `rate` and plant_simulator's `drill.pose_rate` (the driver
+polls and the emulated scan head makes fixes at that rate; both back to their start values
+after), the unplugs through plant_simulator's `~/nav200_connected` and `~/plc_connected`, kill
+and pause with SIGKILL (then a restart with the same command line: a restarted driver opens the
+same pty again) and SIGSTOP/SIGCONT. A restarted controller has forgotten the goal; it is sent
+again, as a fleet manager would.
 """
 from __future__ import annotations
 
@@ -42,7 +43,7 @@ from std_srvs.srv import SetBool
 from forklift_nav.core.geometry import quaternion_to_yaw
 from forklift_nav.core.health import ERROR
 from forklift_nav.nav200.parameters import NAV200_DRIVER
-from forklift_nav.tools.drill import Drill
+from forklift_nav.tools.drill import Drill, STANDS
 from forklift_nav.tools.drill_figures import Alarm, figures, Injection, Record, Sample, table
 from forklift_nav.tools.send_goal import goal_message
 
@@ -129,9 +130,10 @@ class Injector:
         self.restarted: list[tuple[float, str]] = []
         self._pending: list[tuple[Injection, Any]] = []
         self._events = sorted(
-            [(f.at, k, True) for k, f in enumerate(drill.faults)]
+            [(f.at, k, True) for k, f in enumerate(drill.faults) if not f.standing]
             + [(f.end, k, False) for k, f in enumerate(drill.faults) if f.end is not None],
             key=lambda e: (e[0], not e[2]))    # an undo before a new onset at the same time
+        self._standing = [k for k, f in enumerate(drill.faults) if f.standing]
         self._rate = NAV200_DRIVER.resolve(args.params_file, ns)['rate']
         kinds = {f.kind for f in drill.faults}
         self._clients: dict[str, Any] = {}
@@ -149,8 +151,27 @@ class Injector:
         """Every service the drill needs is there."""
         return all(c.service_is_ready() for c in self._clients.values())
 
-    def step(self, t: float) -> None:
-        """Make or undo what is due at `t`."""
+    @property
+    def last_onset(self) -> float:
+        """When the latest fault so far was made (s after the goal)."""
+        return max((i.onset for i in self.injections if i.onset is not None), default=0.0)
+
+    def settled(self, t: float) -> bool:
+        """Every fault made, and every transient one undone, by `t`."""
+        return not self._events and not self._standing and all(
+            i.onset is not None and (i.fault.persistent or i.cleared is not None)
+            for i in self.injections)
+
+    def step(self, t: float, mode: str) -> None:
+        """Make or undo what is due at `t`, the controller's status saying `mode`."""
+        if mode in STANDS:
+            for k in self._standing:
+                span = self.injections[k].fault.span
+                self._events.insert(0, (t, k, True))
+                if span is not None:
+                    self._events.append((t + span, k, False))
+            self._standing.clear()
+            self._events.sort(key=lambda e: (e[0], not e[2]))
         while self._events and self._events[0][0] <= t:
             _, k, start = self._events.pop(0)
             injection = self.injections[k]
@@ -169,7 +190,8 @@ class Injector:
         elif f.kind == 'pose_offset':
             dx, dy, dtheta = (f.dx, f.dy, f.dtheta) if start else (0.0, 0.0, 0.0)
             self._set_sim(injection, {'drill.pose_offset_x': dx, 'drill.pose_offset_y': dy,
-                                      'drill.pose_offset_theta': dtheta})
+                                      'drill.pose_offset_theta': dtheta,
+                                      'drill.pose_offset_ramp': f.ramp if start else 0.0})
         elif f.kind == 'pose_rate':   # the driver polls at hz and the scan head keeps up
             rate = Parameter('rate', value=f.hz if start else self._rate)
             self._call(injection, 'pose_rate',
@@ -301,7 +323,7 @@ def _loop(node: Node, graph: Any, observer: Any, args: argparse.Namespace, drill
         t = recorder.now()
         if stop.is_set():
             return 'interrupted', resent
-        injector.step(t)
+        injector.step(t, recorder.mode)
         for when, name in injector.restarted:
             if name == 'configuration_controller':
                 resend_after = when
@@ -323,10 +345,10 @@ def _loop(node: Node, graph: Any, observer: Any, args: argparse.Namespace, drill
             return 'failed', resent
         if t > args.timeout:
             return 'timeout', resent
-        if t <= drill.last_end:
+        if not injector.settled(t):
             continue
         if recorder.mode == 'reached':
             return 'reached', resent
-        if (drill.persistent and t - drill.last_onset >= STAND_HOLD
+        if (drill.persistent and t - injector.last_onset >= STAND_HOLD
                 and t - recorder.last_moving >= STAND_HOLD):
             return 'stopped', resent

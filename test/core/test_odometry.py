@@ -86,3 +86,16 @@ def test_what_the_controller_steers_by_does_not_wait_for_later_samples():
     odometry.update(DriveState(0.5, -0.2, 0.0, 0.2 / 0.15 + 0.02), 0.15, round(0.2e9))
     assert odometry.known_at(stamp) == before
     assert odometry.at(stamp) != before
+
+
+def test_measured_at_gives_nothing_where_the_wheels_did_not_measure() -> None:
+    odometry = WheelOdometry(PLANT.wheelbase)
+    for k, t in enumerate((0.0, 0.04, 0.08, 1.68, 1.72)):    # a 1.6 s gap between 0.08 and 1.68
+        odometry.update(DriveState(1.0, 0.0, 0.0, k * 0.04 / R), R, round(t * 1e9))
+    assert odometry.measured_at(round(0.06e9)) == odometry.at(round(0.06e9))
+    assert odometry.measured_at(round(1.70e9)) == odometry.at(round(1.70e9))
+    assert odometry.measured_at(round(1.0e9)) is None                  # inside the gap
+    assert odometry.measured_at(round((1.72 + EXTRAPOLATE) * 1e9)) is not None
+    assert odometry.measured_at(round((1.73 + EXTRAPOLATE) * 1e9)) is None
+    assert odometry.measured_at(-1) is None
+    assert WheelOdometry(PLANT.wheelbase).measured_at(0) is None

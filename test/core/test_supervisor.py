@@ -16,6 +16,7 @@ import pytest
 from forklift_nav.core.control_laws import DriveCommand
 from forklift_nav.core.drive_joints import DriveState
 from forklift_nav.core.geometry import yaw_to_quaternion
+from forklift_nav.core.pose_check import WINDOW_LIMIT
 from forklift_nav.core.supervisor import CHECK_PERIOD, Supervisor, SupervisorConfig
 from forklift_nav.params.params_file import node_params
 
@@ -25,7 +26,7 @@ TIMEOUT = PARAMS['pose_timeout']
 R = PARAMS['truck.wheel_radius']
 STOP_STEP = PARAMS['limits.fault_deceleration'] * T       # what a fault stop takes off per T
 RECOVERY = PARAMS['pose_check.recovery_time']
-MARGIN = PARAMS['pose_check.position_margin']
+
 START = -3.0                                    # the truck drives from (START, 0) to the origin
 
 
@@ -317,20 +318,30 @@ def test_a_persistent_offset_at_the_goal_never_ends_in_reached() -> None:
     assert supervisor.fault.startswith('pose disagrees')
 
 
-def test_a_small_disagreement_is_noise_and_the_margin_grows_with_the_distance_rolled() -> None:
+def test_fixes_within_the_noise_drive_and_an_offset_that_adds_up_stops() -> None:
     supervisor = with_goal()
     drive(supervisor, 5)
-    t = 5 * T
-    assert pose(supervisor, START + 0.04 + 0.9 * MARGIN, t, wheel_x=START + 0.04).v > 0.0
+    x, t = START + 0.04, 5 * T
+    noise = PARAMS['pose_noise.sigma_xy']
+
+    def still(offset: float, now: float) -> DriveCommand | None:
+        """A fix `offset` off a truck whose wheels stand at x."""
+        feedback(supervisor, x, now, v=0.0)
+        return supervisor.on_pose('map', x + offset, 0.0, yaw_to_quaternion(0.0), now,
+                                  round(now * 1e9))
+
+    for k in range(16):                       # noise of +-2 sigma while the truck stands
+        assert still((-1) ** k * 2.0 * noise, t + k * T) is not None
     assert supervisor.fault == ''
-    rolled = 1.0                               # 1 m rolled since the last fix (a gap)
-    slack = PARAMS['pose_check.slip'] * rolled
-    far = START + 0.04 + 0.9 * MARGIN + rolled
-    assert pose(supervisor, far + 0.9 * slack, t + T, wheel_x=far - 0.9 * MARGIN).v > 0.0
-    assert supervisor.fault == ''
-    beyond = far + 0.9 * slack + rolled + MARGIN + 2.0 * slack    # one more metre, and off
-    assert pose(supervisor, beyond, t + 2 * T, wheel_x=far - 0.9 * MARGIN + rolled) is not None
-    assert supervisor.fault.startswith('pose disagrees')
+    # 4 sigma again and again: no fix alone is past the limit, four together are.
+    t += 16 * T
+    statistics = []
+    for k in range(4):
+        still(4.0 * noise, t + k * T)
+        statistics.append(supervisor.pose_check.statistic)
+    assert supervisor.fault.startswith('pose disagrees'), supervisor.fault
+    assert '(the mean of the last 4 fixes' in supervisor.fault
+    assert statistics[0] < WINDOW_LIMIT < statistics[-1]
 
 
 def test_a_frozen_fix_stops_the_truck_when_the_wheels_move() -> None:
@@ -424,9 +435,13 @@ def test_the_limits_hold_in_real_time_whatever_the_pose_rate(rate: float, stampe
 def test_the_stamps_count_not_the_arrival_times() -> None:
     """Poses that arrive in a burst were still measured T apart: full steps, as offline."""
     supervisor = with_goal(0.0, 2.0, 1.5)
-    feedback(supervisor, START, 1.0)
-    commands = [supervisor.on_pose('map', START, 0.0, yaw_to_quaternion(0.0), 1.0 + 1e-4 * k,
-                                   round(k * T * 1e9)) for k in range(20)]
+    commands = []
+    for k in range(20):                  # each with the wheels at its stamp, as the node gets
+        now, stamp = 1.0 + 1e-4 * k, round(k * T * 1e9)
+        supervisor.on_feedback(DriveState(supervisor.controller.command.v, 0.0, 0.0, 0.0),
+                               stamp, now)
+        commands.append(supervisor.on_pose('map', START, 0.0, yaw_to_quaternion(0.0), now,
+                                           stamp))
     assert steps(commands)[0] == pytest.approx(LIMITS['a_max'] * T)
 
 

@@ -142,13 +142,13 @@ def test_an_offset_is_added_in_the_layer_frame_to_what_it_reports(make) -> None:
     mount = (0.8, -0.3, 0.2)
     emulator, client = make(mount=mount)
     _positioning(client)
-    emulator.offset = Pose2D(1.0, -0.25, 3.0)
+    emulator.offset.target = Pose2D(1.0, -0.25, 3.0)
     position = nav200.decode_position(client.ask(nav200.get_position()))
     head = nav200.scanner_pose(Pose2D(*TRUCK), Pose2D(*mount))
     assert (position.x, position.y) == pytest.approx((head.x + 1.0, head.y - 0.25), abs=0.0005)
     assert wrap_angle(position.theta - head.theta - 3.0) == pytest.approx(0, abs=1e-4)
     assert emulator.sent_positions[-1].truck == Pose2D(*TRUCK)     # the truth is untouched
-    emulator.offset = Pose2D(0.0, 0.0, 0.0)
+    emulator.offset.target = Pose2D(0.0, 0.0, 0.0)
     position = nav200.decode_position(client.ask(nav200.get_position()))
     assert (position.x, position.y) == pytest.approx((head.x, head.y), abs=0.0005)
 

@@ -550,10 +550,10 @@ def test_implausible_fixes_are_refused(make) -> None:
     rig = make()
     rig.wait_for_fixes(3)
     # A jump of 5 m in one poll: the truck cannot make it (1.5 m/s).
-    rig.emulator.offset = Pose2D(5.0, 0.0, 0.0)
+    rig.emulator.offset.target = Pose2D(5.0, 0.0, 0.0)
     wait_until(lambda: rig.snapshot().implausible_fixes >= 3, 'refused jumps')
     count = len(rig.fixes)
-    rig.emulator.offset = Pose2D(0.0, 0.0, 0.0)
+    rig.emulator.offset.target = Pose2D(0.0, 0.0, 0.0)
     rig.wait_for_fixes(3)
     assert all(fix.pose.x < 1.0 for fix in rig.fixes[count:])
     assert 'implausible' in rig.warnings() and 'implausible' in rig.recoveries()

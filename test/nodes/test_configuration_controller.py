@@ -448,7 +448,7 @@ def test_a_parameter_change_breaking_section_4_is_refused(rig: Rig) -> None:
 def test_limits_and_pose_checks_are_read_only_at_run_time(rig: Rig) -> None:
     assert rig.spin_until(lambda: rig.params.services_are_ready(), 'the parameter services')
     names = ('limits.a_max', 'limits.delta_rate_max', 'limits.fault_deceleration',
-             'pose_timeout', 'feedback_timeout', 'pose_check.position_margin',
+             'pose_timeout', 'feedback_timeout', 'pose_check.slip_angle',
              'pose_check.recovery_time', 'workspace.x_max')
     results = rig.result(rig.params.set_parameters([Parameter(n, value=0.4) for n in names]),
                          'the parameter reply').results

@@ -2,20 +2,32 @@
 
 The 200 random start/goal pairs of `scripts/reproduce_paper.py`, each truck behind
 `core.supervisor.Supervisor` with the PLC's feedback every 40 ms and the NAV200's noise and
-the slip of Section 5.1: the checks must raise no fault on these honest drives, and every
-truck must still end within the tolerance (200/200, as without them).
+the slip of Section 5.1 (and, for the pose check, either noise model and the largest slip angle
+it allows for): the checks must raise no fault on these honest drives, and every truck must
+still end within the tolerance (200/200, as without them).
 """
 from __future__ import annotations
 
 import pytest
 
+from forklift_nav.params.params_file import node_params
 from forklift_nav.sim.montecarlo import random_cases, run_batch
+from forklift_nav.sim.plant import PlantParams
 from forklift_nav.sim.scenario import run_scenario
 
+CHECK_SLIP = node_params('configuration_controller')['pose_check.slip_angle']
 
-def test_every_supervised_truck_reaches_its_goal_without_a_fault() -> None:
+
+@pytest.mark.parametrize('noise_model, slip_angle', [
+    ('per-sample', None),           # Section 5.1: 0.1 rad
+    ('bias', None),
+    ('per-sample', CHECK_SLIP),     # the largest slip angle the pose check allows for
+])
+def test_every_supervised_truck_reaches_its_goal_without_a_fault(
+        noise_model: str, slip_angle: float | None) -> None:
     cases = random_cases(200, seed=2026)
-    result = run_batch(cases, seed=7, supervised=True)
+    plant = PlantParams.from_config(**({} if slip_angle is None else {'slip_angle': slip_angle}))
+    result = run_batch(cases, seed=7, supervised=True, noise_model=noise_model, plant=plant)
     assert int(result.faults.sum()) == 0, [i for i, f in enumerate(result.faults) if f]
     assert int(result.within_tolerance.sum()) == 200 and int(result.reached.sum()) == 200
     # The controller reports reached after the true pose has settled within the tolerance.

@@ -88,6 +88,14 @@ def refusal(tmp_path: Path, capsys, drill: str | None, *extra: str,
     ('faults:\n  - {kind: kill, node: plc_bridge, at: 1}\n'
      '  - {kind: pause, node: plc_bridge, at: 9, duration: 1}', 'overlaps fault 1'),
     ('faults: [{kind: pose_freeze, at: 100}]', 'after --timeout 90 s'),
+    ('faults: [{kind: pose_freeze, at: standing}]', 'at: standing is for a pose_offset only'),
+    ('faults: [{kind: pose_offset, at: soon, dx: 0, dy: 0, dtheta: 0}]',
+     "at must be a number, not 'soon'"),
+    ('faults: [{kind: pose_offset, at: 1, dx: 0, dy: 0, dtheta: 0, ramp: -1}]',
+     'the range of drill.pose_offset_ramp'),
+    ('faults: [{kind: pose_freeze, at: 1, ramp: 2}]', 'unknown field ramp'),
+    ('faults:\n  - {kind: pose_offset, at: standing, dx: 0, dy: 0.1, dtheta: 0}\n'
+     '  - {kind: pose_offset, at: 90, dx: 0, dy: 0.1, dtheta: 0}', 'overlaps fault 1'),
 ])
 def test_a_bad_drill_file_is_refused_with_one_line(tmp_path, capsys, text, why) -> None:
     assert why in refusal(tmp_path, capsys, text)
@@ -141,6 +149,17 @@ faults:
     assert drill.persistent and drill.last_onset == 30.0 and drill.last_end == 32.0
 
 
+def test_an_offset_may_grow_in_and_wait_for_the_truck_to_stand() -> None:
+    drill = parse_drill('faults:\n'
+                        '  - {kind: pose_offset, at: standing, dx: 0, dy: 0.06, dtheta: 0}\n'
+                        '  - {kind: pose_freeze, at: 3, duration: 1}\n', NODES)
+    (offset,) = [f for f in drill.faults if f.kind == 'pose_offset']
+    assert offset.standing and offset.at == 0.0 and offset.persistent and offset.end is None
+    ramped = parse_drill('faults: [{kind: pose_offset, at: 4, dx: 0.5, dy: 0, dtheta: 0, '
+                         'ramp: 2, duration: 6}]', NODES).faults[0]
+    assert (ramped.ramp, ramped.end, ramped.standing) == (2.0, 10.0, False)
+
+
 def test_faults_on_different_switches_may_overlap_and_one_switch_may_be_reused() -> None:
     drill = parse_drill('''
 faults:
@@ -155,7 +174,7 @@ faults:
 def test_the_shipped_drill_files_are_valid(path: Path) -> None:
     drill = load_drill(path, NODES)
     assert drill.faults and all(f.kind in KINDS for f in drill.faults)
-    assert drill.persistent == (path.stem == 'pose_offset')
+    assert drill.persistent == path.stem.startswith(('pose_offset', 'pose_heading'))
 
 
 def test_every_kind_has_a_shipped_example() -> None:

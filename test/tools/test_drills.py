@@ -1,11 +1,12 @@
 """Fault drills on the whole simulated graph: `bringup --drill`, judged by the safety figures.
 
-Two runs of the `bringup` console script, as an operator would start them, each with a JSON
+Runs of the `bringup` console script, as an operator would start them, each with a JSON
 report of its figures: the shipped `config/drills/all.yaml` (every transient kind, one after the
 other, from (-40, 0, 0) to the origin, spaced so that each stop and recovery is over and the
 truck back at its full 1.5 m/s before the next fault: one run of about 65 s instead of six of
-25 s), and `config/drills/pose_offset.yaml` (persistent, from (-9, 0, 0)). One test per kind
-judges its row. The figures of the safety issue:
+25 s), `config/drills/pose_offset.yaml` (persistent, from (-9, 0, 0)), and the pose check's
+three offsets that grow in or come at a stand (the last test). One test per kind judges its
+row. The figures of the safety issue:
 
 - every fault detected (an ERROR on controller_status or /diagnostics) within 0.35 s;
 - after the onset the truck moves no more than 1.3 m;
@@ -165,3 +166,29 @@ def test_pose_offset_persistent(processes: Processes, tmp_path: Path) -> None:
     run = Run(processes, tmp_path, 'pose_offset', ('-9', '0', '0'), timeout=45.0)
     row = run.judge('pose_offset')
     assert row['persistent'] and run.figs['reached_at'] is None
+
+
+# The three offsets of the pose-integrity issue, each to the end of its run. Each must be
+# detected within 1 s of the moment it passes 6 sigma of the check's prediction
+# (docs/pose_integrity.md, docs/pose_envelope.md): the ramp along the drive at 1.5 m/s passes
+# 6 x 0.017 m after 0.41 s; the two jumps at the first stand pass it at once. Then a
+# category-1 stop, and never `reached`.
+@pytest.mark.parametrize('drill, start, passes_6_sigma', [
+    ('pose_offset_ramp', ('-12', '0', '0'), 0.41),
+    ('pose_offset_standing', ('-9', '0', '0'), 0.0),
+    ('pose_heading_standing', ('-9', '0', '0'), 0.0),
+])
+def test_an_offset_that_grows_in_or_comes_at_a_stand_is_never_taken(
+        processes: Processes, tmp_path: Path, drill: str, start: tuple[str, str, str],
+        passes_6_sigma: float) -> None:
+    run = Run(processes, tmp_path, drill, start, timeout=60.0)
+    row = run.row('pose_offset')
+    found = run_misses(run.figs)
+    if not row['injected']:
+        found.append(f'not injected ({row["note"]})')
+    if row['detected_after'] is None or row['detected_after'] > passes_6_sigma + 1.0:
+        found.append(f'detected after {row["detected_after"]} s > {passes_6_sigma + 1.0} s')
+    if row['reached_after_onset'] or run.figs['reached_at'] is not None:
+        found.append('the controller reported reached')
+    assert not found, '\n'.join([*found, run.table])
+    assert run.code == 0, run.output
