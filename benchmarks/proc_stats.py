@@ -17,5 +17,7 @@ def cpu_seconds(pid: int) -> float:
 def percentiles_ms(seconds: Sequence[float]) -> dict[str, float]:
     """p50, p99 and max of latencies given in seconds, in milliseconds."""
     ms = np.asarray(seconds) * 1e3
+    if ms.size == 0:                 # nothing measured: say so, not a traceback
+        return {'n': 0, 'p50_ms': float('nan'), 'p99_ms': float('nan'), 'max_ms': float('nan')}
     return {'n': int(ms.size), 'p50_ms': float(np.percentile(ms, 50)),
             'p99_ms': float(np.percentile(ms, 99)), 'max_ms': float(ms.max())}

@@ -13,13 +13,32 @@ from pathlib import Path
 from process_harness import Processes  # no rclpy in it: safe before the settings below
 import pytest
 
+from forklift_nav.ros import transport  # no rclpy in it either
+
 # Set before any test imports rclpy. A domain per pytest process keeps concurrent runs apart
 # (valid Linux domain ids are 0..101).
 os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 # The transport of the package's own processes (forklift_nav.ros.node_main.init), for the
-# tests' nodes too: Fast DDS's shared memory stalls Python publishers now and then.
-os.environ.setdefault('FASTDDS_BUILTIN_TRANSPORTS', 'UDPv4')
+# tests' nodes too: UDP on the loopback, never Fast DDS's shared memory.
+transport.configure(os.environ)
+
+
+def _fast_dds_segments() -> set[Path]:
+    return {p for p in Path('/dev/shm').glob('*') if 'fastrtps' in p.name or 'fastdds' in p.name}
+
+
+@pytest.fixture(scope='session', autouse=True)
+def no_shared_memory_left() -> Iterator[None]:
+    """Fast DDS segments that the session's processes made are removed at its end.
+
+    The package's transport makes none (test/ros/test_transport.py); a crashed Fast DDS
+    process of another profile would leave its own, and they are this session's to clean.
+    """
+    before = _fast_dds_segments()
+    yield
+    for path in _fast_dds_segments() - before:
+        path.unlink(missing_ok=True)
 
 
 @pytest.fixture

@@ -39,7 +39,6 @@ from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import qos_profile_sensor_data, QoSProfile
 from rclpy.time import Time
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
@@ -50,7 +49,7 @@ from forklift_nav.core.drive_joints import DriveJoints, JointStateRefused
 from forklift_nav.core.health import ERROR, HealthReport, OK, WARN
 from forklift_nav.core.parameters import CONTROLLER
 from forklift_nav.core.supervisor import CHECK_PERIOD, Report, Supervisor, SupervisorConfig
-from forklift_nav.ros import diagnostics
+from forklift_nav.ros import diagnostics, topic_qos
 from forklift_nav.ros.log_throttle import LogThrottle
 from forklift_nav.ros.messages import (
     drive_command_message,
@@ -86,16 +85,17 @@ class ConfigurationControllerNode(Node):
         self._accepted_log, self._refused_log = LogThrottle(), LogThrottle()
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
 
-        self._command_pub = self.create_publisher(JointState, 'drive_command', 10)
-        self._status_pub = self.create_publisher(DiagnosticStatus, 'controller_status', 10)
-        self._odom_pub = self.create_publisher(Odometry, 'odom', 10)
+        self._command_pub = self.create_publisher(JointState, 'drive_command', topic_qos.COMMAND)
+        self._status_pub = self.create_publisher(DiagnosticStatus, 'controller_status',
+                                                 topic_qos.DEFAULT)
+        self._odom_pub = self.create_publisher(Odometry, 'odom', topic_qos.DEFAULT)
         # rclpy's executor takes what waits in the order the subscriptions were made: the
         # feedback first, so that a pose and the wheels at its stamp that wait together are
         # taken as the replay takes them from a bag, the wheels before the pose.
         self.create_subscription(JointState, 'drive_feedback', self._on_feedback,
-                                 QoSProfile(depth=10))
-        self.create_subscription(PoseStamped, 'pose', self._on_pose, qos_profile_sensor_data)
-        self.create_subscription(PoseStamped, 'goal_pose', self._on_goal, QoSProfile(depth=10))
+                                 topic_qos.WHEELS_IN)
+        self.create_subscription(PoseStamped, 'pose', self._on_pose, topic_qos.MEASUREMENT_IN)
+        self.create_subscription(PoseStamped, 'goal_pose', self._on_goal, topic_qos.DEFAULT)
         self._commanders = CommanderCheck(self._command_publishers,
                                           self._command_pub.topic_name,
                                           self.get_fully_qualified_name())

@@ -14,7 +14,6 @@ from typing import Any
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import qos_profile_sensor_data, qos_profile_system_default
 from sensor_msgs.msg import JointState
 
 from forklift_nav.core.drive_joints import DriveJoints, JointStateRefused
@@ -24,6 +23,7 @@ from forklift_nav.nav200.driver_config import DriverConfig
 from forklift_nav.nav200.parameters import NAV200_DRIVER
 from forklift_nav.nav200.session import drive_to_body_velocity, Fix, Nav200Session
 from forklift_nav.ports.serial_link import SerialLink
+from forklift_nav.ros import topic_qos
 from forklift_nav.ros.diagnostics import DiagnosticsPublisher
 from forklift_nav.ros.messages import (
     pose_message,
@@ -44,11 +44,11 @@ class Nav200Driver(Node):
         self._check(p)
         self._joints = DriveJoints.from_params(p)
         self._guard = ParameterGuard(self, NAV200_DRIVER, p, self._check, self._apply)
-        publisher = self.create_publisher(PoseStamped, 'pose', qos_profile_system_default)
+        publisher = self.create_publisher(PoseStamped, 'pose', topic_qos.MEASUREMENT)
         self._pose_pub = WorkerPublisher(self, publisher, 'the pose')
         self._covariance_pub = WorkerPublisher(
             self, self.create_publisher(PoseWithCovarianceStamped, 'pose_with_covariance',
-                                        qos_profile_system_default),
+                                        topic_qos.MEASUREMENT),
             'the pose with covariance')
         self._session = Nav200Session(
             SerialLink(p['port'], p['baudrate'], p['parity']), DriverConfig.from_params(p),
@@ -56,7 +56,7 @@ class Nav200Driver(Node):
             log=session_log(self.get_logger()))
         if p['use_speed_input']:
             self.create_subscription(JointState, 'drive_feedback', self._on_feedback,
-                                     qos_profile_sensor_data)
+                                     topic_qos.MEASUREMENT_IN)
         self._diagnostics = DiagnosticsPublisher(self, self._report, period=1.0,
                                                  watch=self._report)
         self.get_logger().info(f'NAV200 on {p["port"]} at {p["baudrate"]} baud, '
@@ -108,8 +108,10 @@ class Nav200Driver(Node):
                               baudrate=p['baudrate'], parity=p['parity'])
 
     def destroy_node(self) -> None:
-        """Stop the worker (and close the port) before the node goes."""
+        """Stop the worker (and close the port) before the node goes; say how publishing went."""
         self._session.stop()
+        for publisher in (self._pose_pub, self._covariance_pub):
+            self.get_logger().info(publisher.summary())
         super().destroy_node()
 
 

@@ -33,7 +33,6 @@ from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import qos_profile_system_default, QoSProfile
 from rclpy.time import Time
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -44,7 +43,7 @@ from forklift_nav.core.geometry import Pose2D
 from forklift_nav.core.health import HealthReport, OK
 from forklift_nav.nav200.emulator import Nav200Emulator
 from forklift_nav.plc.emulator import PlcEmulator
-from forklift_nav.ros import diagnostics
+from forklift_nav.ros import diagnostics, topic_qos
 from forklift_nav.ros.messages import drive_feedback_message, pose_message, read_drive_command
 from forklift_nav.ros.node_main import run_node
 from forklift_nav.ros.parameters import declare, ParameterGuard
@@ -72,9 +71,8 @@ class PlantSimulator(Node):
         self._body_ns = 0
         self._twist = (0.0, 0.0, 0.0)
         self._true_pub = self.create_publisher(PoseStamped, 'sim/true_pose',
-                                               qos_profile_system_default)
-        self._odom_pub = self.create_publisher(Odometry, 'sim/true_odom',
-                                               qos_profile_system_default)
+                                               topic_qos.MEASUREMENT)
+        self._odom_pub = self.create_publisher(Odometry, 'sim/true_odom', topic_qos.MEASUREMENT)
         self.nav200: Nav200Emulator | None = None
         self.plc: PlcEmulator | None = None
         if p['mode'] == 'hardware':
@@ -179,10 +177,11 @@ class PlantSimulator(Node):
         self._command = (0.0, 0.0)
         self._command_ns = -10**18
         self._clock_pub = self.create_publisher(Clock, '/clock', 10)
-        self._pose_pub = self.create_publisher(PoseStamped, 'pose', qos_profile_system_default)
-        self._feedback_pub = self.create_publisher(JointState, 'drive_feedback', 10)
+        self._pose_pub = self.create_publisher(PoseStamped, 'pose', topic_qos.MEASUREMENT)
+        self._feedback_pub = self.create_publisher(JointState, 'drive_feedback',
+                                                   topic_qos.MEASUREMENT)
         self.create_subscription(JointState, 'drive_command', self._on_command,
-                                 QoSProfile(depth=10))
+                                 topic_qos.COMMAND)
         self._pose_every = max(1, round(self.plant.inner_rate / p['pose_rate']))
         self._steps = 0
         wall_period = self.plant.inner_period / p['time_scale']

@@ -13,7 +13,6 @@ from typing import Any
 
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from forklift_nav.core.drive_joints import DriveState, JointStateRefused
@@ -22,6 +21,7 @@ from forklift_nav.plc.diagnostics import health_reports
 from forklift_nav.plc.parameters import PLC_BRIDGE
 from forklift_nav.plc.protocol import Feedback
 from forklift_nav.plc.session import BridgeConfig, PlcSession
+from forklift_nav.ros import topic_qos
 from forklift_nav.ros.diagnostics import DiagnosticsPublisher
 from forklift_nav.ros.messages import drive_feedback_message, read_drive_command
 from forklift_nav.ros.node_main import run_node
@@ -42,15 +42,14 @@ class PlcBridge(Node):
         config = BridgeConfig.from_params(values)
         self._guard = ParameterGuard(self, PLC_BRIDGE, values, BridgeConfig.from_params,
                                      self._apply_parameters)
-        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.VOLATILE)
         self._feedback_pub = WorkerPublisher(
-            self, self.create_publisher(JointState, 'drive_feedback', qos), 'drive_feedback')
+            self, self.create_publisher(JointState, 'drive_feedback', topic_qos.MEASUREMENT),
+            'drive_feedback')
         self._log = session_log(self.get_logger())
         self._session = PlcSession(port, baudrate, config, self._publish_feedback,
                                    log=self._log_and_tell)
         subscription = self.create_subscription(JointState, 'drive_command',
-                                                self._on_drive_command, qos)
+                                                self._on_drive_command, topic_qos.COMMAND)
         topic = subscription.topic_name                 # resolved: namespace and remapping
         self._commander = CommanderCheck(
             lambda: graph_publishers(self, topic), topic,
@@ -109,6 +108,7 @@ class PlcBridge(Node):
     def close(self) -> None:
         """Last words: zero speed with ENABLE off, the port closed, the outcome logged."""
         self._session.stop()
+        self.get_logger().info(self._feedback_pub.summary())
 
 
 def main(args: list[str] | None = None) -> int:

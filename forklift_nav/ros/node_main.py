@@ -10,12 +10,10 @@ that rcl refuses (a params file that is missing or not YAML, a bad `__ns` or `__
 end `init` with one line naming them and exit code 2, without rcl's own log lines or a
 traceback.
 
-`init` is rclpy.init with the transport this package's processes use: Fast DDS over UDP on
-the loopback and the network, not its shared-memory transport. With shared memory a publish
-from Python blocked now and then for 0.2-0.4 s (once or twice a minute on the simulated graph,
-more often while a node joins) with the GIL held, so every thread of the process stood: the
-PLC emulator missed its feedback, the NAV200 its fixes, and the checks rightly stopped the
-truck. Over UDP, none in 150 s. An explicit `FASTDDS_BUILTIN_TRANSPORTS` is respected.
+`init` is rclpy.init with the transport this package's processes use
+(`forklift_nav.ros.transport`): Fast DDS over UDP under either discovery range, never its
+shared memory, whose publishes blocked with the GIL held while a participant joined
+(docs/real_time.md). A Fast DDS profile the user names is kept.
 """
 from __future__ import annotations
 
@@ -37,16 +35,17 @@ from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
+from forklift_nav.ros import transport
+
 N = TypeVar('N', bound=Node)
-TRANSPORTS = 'UDPv4'     # Fast DDS's builtin transports for our processes (see above)
 
 
 def init(args: list[str] | None = None, **options: Any) -> None:
-    """rclpy.init, with Fast DDS on `TRANSPORTS` unless the environment says otherwise.
+    """rclpy.init, on the package's Fast DDS transport (`transport.configure`).
 
     Arguments rcl refuses exit with code 2 and one line (`rcl_error_line`).
     """
-    os.environ.setdefault('FASTDDS_BUILTIN_TRANSPORTS', TRANSPORTS)
+    transport.configure(os.environ)
     refused = None
     with _stderr_held() as held:
         try:

@@ -283,6 +283,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     args, drill, controller = check_args(argv)
     if not args.real:       # a demo never reaches a real truck on the same network
         os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    # What the graph was asked for, before `init` turns LOCALHOST into its UDP profile: a
+    # drill's stranger joins on it.
+    args.discovery_range = os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE', '')
     name = run_name()
     args.log_dir = new_run_dir(args.log_dir, name)
     print(f'bringup: logs in {args.log_dir}', flush=True)

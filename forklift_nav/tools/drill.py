@@ -14,6 +14,8 @@ the end of the run::
       - {kind: plc_unplug, at: 4.0, duration: 2.0}
       - {kind: kill, node: plc_bridge, at: 4.0, restart_after: 2.0}  # SIGKILL, then again
       - {kind: pause, node: configuration_controller, at: 4.0, duration: 2.0}  # SIGSTOP/CONT
+      - {kind: join, at: 4.0, duration: 10.0, period: 2.0}   # a stranger joins and leaves
+      - {kind: cpu_load, at: 4.0, duration: 5.0, processes: 2}   # busy loops on the cores
 
 `at: standing` (a pose offset only) is the first time the controller stands in its final
 approach (its status says `holding` or `settling`); such a fault must be the only one on its
@@ -46,7 +48,12 @@ KINDS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     'plc_unplug': ((), ('duration',)),
     'kill': (('node',), ('restart_after',)),
     'pause': (('node',), ('duration',)),
+    'join': (('duration',), ('period',)),         # loads, not faults: they end, and the
+    'cpu_load': (('duration',), ('processes',)),  # truck must reach its goal after them
 }
+# The fields that are not parameters' values, and their ranges: a join every 0.5-10 s, and
+# 1-16 busy processes (a 2-core machine is full with 2).
+_SPANS = {'period': (0.5, 10.0, 's'), 'processes': (1.0, 16.0, '')}
 # The parameter whose range bounds a field.
 _RANGES: dict[str, Param] = {
     'hz': NAV200_DRIVER['rate'],
@@ -78,6 +85,8 @@ class DrillFault:
     dtheta: float = 0.0
     ramp: float = 0.0                  # pose_offset: grown in over this long [s]
     hz: float = 0.0                    # pose_rate
+    period: float = 2.0                # join: s between two joins
+    processes: int = 2                 # cpu_load: busy processes
     restart_after: float | None = None  # kill; None: never restarted
 
     @property
@@ -105,7 +114,8 @@ class DrillFault:
         """What it works on; two faults on one switch must not overlap."""
         return self.node or {'pose_freeze': 'the frozen pose', 'pose_offset': 'the pose offset',
                              'pose_rate': "the driver's rate", 'nav200_unplug': 'the NAV200 cable',
-                             'plc_unplug': 'the PLC cable'}[self.kind]
+                             'plc_unplug': 'the PLC cable', 'join': 'the graph',
+                             'cpu_load': 'the CPU'}[self.kind]
 
 
 @dataclass(frozen=True)
@@ -196,6 +206,13 @@ def _number(name: str, value: Any, where: str) -> float:
         raise DrillError(f'{where}: {name} must be >= 0 s, not {value:g}')
     if name == 'duration' and value <= 0.0:
         raise DrillError(f'{where}: duration must be > 0 s, not {value:g}')
+    if name in _SPANS:
+        low, high, unit = _SPANS[name]
+        if not low <= value <= high or (name == 'processes' and value != int(value)):
+            kind = 'a whole number' if name == 'processes' else 'a number'
+            raise DrillError(f'{where}: {name} must be {kind} in [{low:g}, {high:g}]'
+                             f'{" " + unit if unit else ""}, not {value:g}')
+        return int(value) if name == 'processes' else value
     param = _RANGES.get(name)
     if param is not None and not param.low <= value <= param.high:
         unit = f' {param.unit}' if param.unit else ''

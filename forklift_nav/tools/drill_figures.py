@@ -145,7 +145,10 @@ def fault_figures(injection: Injection, record: Record, window_end: float) -> di
         'reached_after_onset': any(m == 'reached' and t >= onset for t, m in record.modes),
         'max_accel': None, 'max_accel_along_track': None, 'max_accel_with_slip': None,
         # Some source already in ERROR just before: a detection figure would mean nothing.
-        'alarm_before_onset': any(onset - 1.0 <= a.t < onset for a in record.alarms)}
+        'alarm_before_onset': any(onset - 1.0 <= a.t < onset for a in record.alarms),
+        # What the sources said while it lasted (a join or a load must raise nothing).
+        'alarms_during': sorted({f'{a.source}: {a.message}' for a in record.alarms
+                                 if onset <= a.t <= (injection.cleared or window_end)})}
     alarm = next((a for a in record.alarms if onset <= a.t <= window_end), None)
     if alarm is not None:
         out['detected_after'] = alarm.t - onset

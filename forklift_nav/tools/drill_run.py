@@ -15,7 +15,10 @@ polls and the emulated scan head makes fixes at that rate; both back to their st
 after), the unplugs through plant_simulator's `~/nav200_connected` and `~/plc_connected`, kill
 and pause with SIGKILL (then a restart with the same command line: a restarted driver opens the
 same pty again) and SIGSTOP/SIGCONT. A restarted controller has forgotten the goal; it is sent
-again, as a fleet manager would.
+again, as a fleet manager would. A join starts `forklift_nav.tools.graph_joiner` (a stranger's
+participant that comes and goes, on the range the graph was asked for and rmw's own
+transports), a CPU load `processes` busy loops; both are stopped when the fault ends, and at the
+end of the run whatever happens.
 """
 from __future__ import annotations
 
@@ -25,6 +28,7 @@ from dataclasses import replace
 import json
 import math
 import signal
+import subprocess
 import sys
 import threading
 import time
@@ -43,6 +47,7 @@ from std_srvs.srv import SetBool
 from forklift_nav.core.geometry import quaternion_to_yaw
 from forklift_nav.core.health import ERROR
 from forklift_nav.nav200.parameters import NAV200_DRIVER
+from forklift_nav.tools import graph_joiner
 from forklift_nav.tools.drill import Drill, STANDS
 from forklift_nav.tools.drill_figures import Alarm, figures, Injection, Record, Sample, table
 from forklift_nav.tools.send_goal import goal_message
@@ -128,6 +133,9 @@ class Injector:
         self.down: set[str] = set()           # killed, not restarted yet
         self.paused: set[str] = set()
         self.restarted: list[tuple[float, str]] = []
+        self._namespace = ns or '/'
+        self._range = args.discovery_range
+        self._children: dict[int, list[subprocess.Popen]] = {}   # fault -> its processes
         self._pending: list[tuple[Injection, Any]] = []
         self._events = sorted(
             [(f.at, k, True) for k, f in enumerate(drill.faults) if not f.standing]
@@ -206,6 +214,12 @@ class Injector:
         elif f.kind == 'pause':
             self.graph.process(f.node).send_signal(signal.SIGSTOP if start else signal.SIGCONT)
             (self.paused.add if start else self.paused.discard)(f.node)
+        elif f.kind in ('join', 'cpu_load'):
+            k = self.injections.index(injection)
+            if start:
+                self._children[k] = self._start_load(f)
+            else:
+                self._stopped(injection, self._children.pop(k, []))
 
     def _restart(self, name: str, t: float) -> None:
         self.graph.restart(name)
@@ -240,11 +254,45 @@ class Injector:
                 injection.ok = False
                 injection.note = (injection.note + ' no answer from the service').strip()
 
+    def _start_load(self, f: Any) -> list[subprocess.Popen]:
+        """The processes of a join (the joiner) or a CPU load (busy loops)."""
+        if f.kind == 'cpu_load':
+            return graph_joiner.busy_loops(f.processes)
+        return [graph_joiner.start(self._namespace, f.period, self._range)]
+
+    @staticmethod
+    def _stopped(injection: Injection, children: list[subprocess.Popen]) -> None:
+        died = _stop(children)
+        if died:
+            injection.ok = False
+            injection.note = (f'{injection.note} {len(died)} of its processes ended before '
+                              f'the fault did (exit {died[0]})').strip()
+
     def release(self) -> None:
-        """Let paused processes run again (so that they can be stopped)."""
+        """Let paused processes run again (so that they can be stopped); end every load."""
+        for k, children in self._children.items():
+            self._stopped(self.injections[k], children)
+        self._children.clear()
         for name in list(self.paused):
             self.graph.process(name).send_signal(signal.SIGCONT)
         self.paused.clear()
+
+
+def _stop(children: list[subprocess.Popen]) -> list[int]:
+    """SIGTERM, then SIGKILL after 5 s: a load never outlives its fault.
+
+    Returns the exit codes of those that had ended on their own before: they did not load.
+    """
+    died = [c.returncode for c in children if c.poll() is not None]
+    for child in children:
+        child.terminate()
+    for child in children:
+        try:
+            child.wait(timeout=5.0)
+        except subprocess.TimeoutExpired:
+            child.kill()
+            child.wait()
+    return died
 
 
 def _wait(node: Node, condition: Callable[[], bool], stop: threading.Event,

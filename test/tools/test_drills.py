@@ -192,3 +192,22 @@ def test_an_offset_that_grows_in_or_comes_at_a_stand_is_never_taken(
         found.append('the controller reported reached')
     assert not found, '\n'.join([*found, run.table])
     assert run.code == 0, run.output
+
+
+# Loads, not faults: a stranger's participant joining and leaving every 2 s (as rviz2 or
+# `ros2 bag record -a` would), and busy loops on both cores. Nothing may stall the truck: no
+# alarm while it lasts (docs/real_time.md), and the goal reached as after a transient fault.
+@pytest.mark.parametrize('drill', ['join', 'cpu_load'])
+def test_nothing_that_joins_or_loads_the_computer_stops_the_truck(
+        processes: Processes, tmp_path: Path, drill: str) -> None:
+    run = Run(processes, tmp_path, drill, ('-30', '0', '0'), timeout=90.0)
+    row = run.row(drill)
+    found = run_misses(run.figs)
+    if not row['injected']:
+        found.append(f'not injected ({row["note"]})')
+    if row['alarms_during']:
+        found.append(f'alarms while it lasted: {row["alarms_during"]}')
+    assert not found, '\n'.join([*found, run.table])
+    assert run.code == 0, run.output
+    logs = '\n'.join(p.read_text() for p in (tmp_path / f'logs_{drill}').rglob('*.log'))
+    assert 'the serial session stood meanwhile' not in logs, 'a publish over 20 ms'
