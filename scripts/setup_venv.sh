@@ -6,7 +6,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 PYTHON=${PYTHON:-python3}
 stamp=.venv/.requirements.sha
-want=$(cat requirements.txt setup.py | sha256sum | cut -d' ' -f1)
+want=$(cat requirements.txt requirements-noble.txt setup.py | sha256sum | cut -d' ' -f1)
 if [ ! -x .venv/bin/python ]; then
     echo "setup_venv: creating .venv with $PYTHON"
     "$PYTHON" -m venv .venv
@@ -17,6 +17,9 @@ if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
     .venv/bin/python -m pip install -r requirements.txt
     echo "setup_venv: installing forklift_nav (editable)"
     .venv/bin/python -m pip install --no-deps --no-build-isolation -e .
+    echo "setup_venv: installing Ubuntu Noble's cryptography into .venv/noble (the keystore test)"
+    "$PYTHON" -m venv .venv/noble
+    .venv/noble/bin/python -m pip install -r requirements-noble.txt
     echo "$want" > "$stamp"
     echo "setup_venv: .venv is ready"
 fi

@@ -240,11 +240,23 @@ def create_enclave(root: Path, spec: EnclaveSpec, days: int, domain: str) -> boo
         write_cert(cert, cert_path)
     cert = load_cert(cert_path)
     permissions = key_dir / 'permissions.xml'
-    permissions.write_text(permissions_xml(
-        spec, domain, cert.not_valid_before_utc.replace(tzinfo=None).isoformat(),
-        cert.not_valid_after_utc.replace(tzinfo=None).isoformat()))
+    not_before, not_after = validity(cert)
+    permissions.write_text(permissions_xml(spec, domain, not_before.isoformat(),
+                                           not_after.isoformat()))
     sign_file(root, permissions, key_dir / 'permissions.p7s')
     return fresh
+
+
+def validity(cert: Certificate) -> tuple[datetime.datetime, datetime.datetime]:
+    """A certificate's (not before, not after), naive UTC, on any cryptography the truck has.
+
+    cryptography 42 added the `_utc` forms and deprecated the naive ones; Ubuntu Noble's
+    python3-cryptography is 41.0.7, which has only the naive ones (also UTC).
+    """
+    if hasattr(cert, 'not_valid_before_utc'):
+        return (cert.not_valid_before_utc.replace(tzinfo=None),
+                cert.not_valid_after_utc.replace(tzinfo=None))
+    return cert.not_valid_before, cert.not_valid_after
 
 
 def _current(cert_path: Path, key_path: Path, ca: Certificate, enclave_path: str) -> bool:
@@ -258,7 +270,7 @@ def _current(cert_path: Path, key_path: Path, ca: Certificate, enclave_path: str
     names = cert.subject.get_attributes_for_oid(NameOID.COMMON_NAME)
     return (bool(names) and names[0].value == enclave_path and _issued_by(cert, ca)
             and cert.public_key() == key.public_key()
-            and cert.not_valid_after_utc > datetime.datetime.now(datetime.UTC))
+            and validity(cert)[1] > datetime.datetime.now(datetime.UTC).replace(tzinfo=None))
 
 
 def stale_enclaves(root: Path, namespace: str, specs: Sequence[EnclaveSpec]) -> list[str]:

@@ -39,19 +39,44 @@ PACKAGE = Path(__file__).resolve().parents[2] / 'forklift_nav'
 DOMAIN = os.environ['ROS_DOMAIN_ID']          # set by conftest
 
 
+# The libraries of Ubuntu Noble's apt packages (cryptography 41.0.7), beside today's in .venv:
+# scripts/setup_venv.sh makes it from requirements-noble.txt.
+NOBLE = Path(__file__).resolve().parents[2] / '.venv' / 'noble' / 'bin' / 'python'
+
+
 def make_keystore(root: Path, *args: str, env: dict[str, str] | None = None
                   ) -> subprocess.CompletedProcess:
     return run_tool('-m', 'forklift_nav.tools.sros2_keystore', '--keystore', str(root), *args,
                     env=env)
 
 
-@pytest.fixture(scope='module')
-def keystore(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    root = tmp_path_factory.mktemp('sros2') / 'keystore'
-    out = make_keystore(root, '--namespace', NS, '--goal-sender', *SENDERS)
+def make_keystore_on_noble(root: Path, *args: str) -> subprocess.CompletedProcess:
+    """The tool on Noble's cryptography 41.0.7, this source tree on its path."""
+    env = {**os.environ, 'PYTHONPATH': str(PACKAGE.parent)}
+    return subprocess.run([str(NOBLE), '-m', 'forklift_nav.tools.sros2_keystore', '--keystore',
+                           str(root), *args], capture_output=True, text=True, timeout=120,
+                          env=env)
+
+
+@pytest.fixture(scope='module', params=['today', 'noble'])
+def keystore(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A keystore made with today's cryptography, and one made with Noble's 41.0.7."""
+    root = tmp_path_factory.mktemp(f'sros2_{request.param}') / 'keystore'
+    make = make_keystore if request.param == 'today' else make_keystore_on_noble
+    args = ('--namespace', NS, '--goal-sender', *SENDERS)
+    out = make(root, *args)
     assert out.returncode == 0, out.stderr
     assert out.stderr == ''
+    again = make(root, *args)             # a second run reads what is there, and keeps it
+    assert again.returncode == 0 and 'CA kept' in again.stdout, again
+    assert ', 0 new' in again.stdout, again.stdout
     return root
+
+
+def test_the_noble_environment_is_cryptography_41() -> None:
+    code = 'import cryptography; print(cryptography.__version__)'
+    out = subprocess.run([str(NOBLE), '-c', code], capture_output=True, text=True, timeout=60)
+    assert out.stdout.strip() == '41.0.7', out
 
 
 def enclaves(root: Path) -> dict[str, Path]:
