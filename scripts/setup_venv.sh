@@ -18,7 +18,7 @@ if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
     echo "setup_venv: installing forklift_nav (editable)"
     .venv/bin/python -m pip install --no-deps --no-build-isolation -e .
     echo "setup_venv: installing Ubuntu Noble's cryptography into .venv/noble (the keystore test)"
-    "$PYTHON" -m venv .venv/noble
+    .venv/bin/python -m venv .venv/noble
     .venv/noble/bin/python -m pip install -r requirements-noble.txt
     echo "$want" > "$stamp"
     echo "setup_venv: .venv is ready"

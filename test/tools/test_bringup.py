@@ -188,18 +188,20 @@ def test_setup_venv_shows_pip_progress_and_skips_a_second_time(tmp_path) -> None
     """The script on a copy of the tree whose .venv python is a stand-in that logs its calls."""
     (tmp_path / 'scripts').mkdir()
     shutil.copy(ROOT / 'scripts' / 'setup_venv.sh', tmp_path / 'scripts')
-    for name in ('requirements.txt', 'setup.py'):
+    for name in ('requirements.txt', 'requirements-noble.txt', 'setup.py'):
         shutil.copy(ROOT / name, tmp_path)
-    python = tmp_path / '.venv' / 'bin' / 'python'
-    python.parent.mkdir(parents=True)
-    python.write_text('#!/bin/sh\necho "$*" >> "$CALLS"\necho "Collecting $*"\n')
-    python.chmod(python.stat().st_mode | stat.S_IEXEC)
+    for venv in ('.venv', '.venv/noble'):        # the keystore test's Noble environment too
+        python = tmp_path / venv / 'bin' / 'python'
+        python.parent.mkdir(parents=True)
+        python.write_text('#!/bin/sh\necho "$*" >> "$CALLS"\necho "Collecting $*"\n')
+        python.chmod(python.stat().st_mode | stat.S_IEXEC)
     env = {**os.environ, 'CALLS': str(tmp_path / 'calls')}
     first = subprocess.run(['bash', str(tmp_path / 'scripts' / 'setup_venv.sh')], env=env,
                            capture_output=True, text=True, timeout=30)
     assert first.returncode == 0, first.stderr
     calls = (tmp_path / 'calls').read_text().splitlines()
     assert '-m pip install -r requirements.txt' in calls
+    assert {'-m venv .venv/noble', '-m pip install -r requirements-noble.txt'} <= set(calls)
     assert not [c for c in calls if '--quiet' in c or ' -q' in c], calls
     assert 'Collecting -m pip install -r requirements.txt' in first.stdout   # pip's lines show
     assert 'setup_venv:' in first.stdout.splitlines()[0]      # what it does, before it does it
