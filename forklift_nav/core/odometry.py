@@ -108,11 +108,7 @@ class WheelOdometry:
             return self._moved_on(newest, stamp_ns)
         if stamp_ns <= self._history[0].stamp_ns:
             return self._history[0]
-        after = newest
-        for before in reversed(self._history):     # fixes are stamped near the newest
-            if before.stamp_ns <= stamp_ns:
-                break
-            after = before
+        before, after = self._bracket(stamp_ns)
         w = (stamp_ns - before.stamp_ns) / (after.stamp_ns - before.stamp_ns)
 
         def between(a: float, b: float) -> float:
@@ -136,14 +132,19 @@ class WheelOdometry:
         if stamp_ns >= newest.stamp_ns:
             return (None if (stamp_ns - newest.stamp_ns) * 1e-9 > EXTRAPOLATE
                     else self._moved_on(newest, stamp_ns))
-        after = newest
+        before, after = self._bracket(stamp_ns)
+        if (after.stamp_ns - before.stamp_ns) * 1e-9 > INTERPOLATE:
+            return None
+        return self.at(stamp_ns)
+
+    def _bracket(self, stamp_ns: int) -> tuple[OdometrySample, OdometrySample]:
+        """The samples on either side of a stamp inside the history, searched from the newest."""
+        after = self._history[-1]
         for before in reversed(self._history):
             if before.stamp_ns <= stamp_ns:
                 break
             after = before
-        if (after.stamp_ns - before.stamp_ns) * 1e-9 > INTERPOLATE:
-            return None
-        return self.at(stamp_ns)
+        return before, after
 
     def known_at(self, stamp_ns: int) -> OdometrySample | None:
         """The odometry at a stamp from the samples up to it only, the last moved on.
