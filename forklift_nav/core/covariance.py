@@ -8,9 +8,16 @@ from __future__ import annotations
 
 import math
 
-__all__ = ['Cov', 'inverse', 'kalman_update', 'mahalanobis']
+__all__ = ['Cov', 'along_across', 'inverse', 'kalman_update', 'mahalanobis']
 
 Cov = tuple[float, float, float, float, float, float]
+
+
+def along_across(cov: Cov, heading: float) -> tuple[float, float]:
+    """The position variances along and across a heading [rad] (the rotated xx and yy)."""
+    xx, xy, _, yy, _, _ = cov
+    c, s = math.cos(heading), math.sin(heading)
+    return c * c * xx + 2 * c * s * xy + s * s * yy, s * s * xx - 2 * c * s * xy + c * c * yy
 
 
 def inverse(s: Cov) -> Cov | None:

@@ -43,7 +43,7 @@ from dataclasses import dataclass
 import math
 from typing import Any, NamedTuple
 
-from forklift_nav.core.covariance import Cov, kalman_update, mahalanobis
+from forklift_nav.core.covariance import along_across, Cov, kalman_update, mahalanobis
 from forklift_nav.core.geometry import compose, Pose2D, relative, wrap_angle
 from forklift_nav.core.odometry import OdometrySample
 
@@ -185,10 +185,9 @@ class PoseCheck:
         if not self._pending:
             return (math.nan, math.nan, math.nan)
         item = self._pending[-1]
-        xx, xy, _, yy, _, tt = (p + r for p, r in zip(item.cov, item.noise, strict=True))
-        c, s = math.cos(item.predicted.theta), math.sin(item.predicted.theta)
-        return (math.sqrt(c * c * xx + 2 * c * s * xy + s * s * yy),
-                math.sqrt(s * s * xx - 2 * c * s * xy + c * c * yy), math.sqrt(tt))
+        total = tuple(p + r for p, r in zip(item.cov, item.noise, strict=True))
+        var_along, var_across = along_across(total, item.predicted.theta)
+        return math.sqrt(var_along), math.sqrt(var_across), math.sqrt(total[5])
 
     def distrust(self) -> None:
         """Something else went wrong (a stale pose or feedback): re-earn trust from the estimate.
@@ -414,14 +413,12 @@ class PoseCheck:
                     heading: float) -> str:
         """Each fused innovation, in sigmas along and across the truck and in heading."""
         c, si = math.cos(heading), math.sin(heading)
-        xx, xy, _, yy, _, tt = s
         along = c * innovation[0] + si * innovation[1]
         across = -si * innovation[0] + c * innovation[1]
-        var_along = c * c * xx + 2 * c * si * xy + si * si * yy
-        var_across = si * si * xx - 2 * c * si * xy + c * c * yy
+        var_along, var_across = along_across(s, heading)
         names = ('along the truck', 'across the truck', 'in heading')
         for axis, (value, var) in enumerate(((along, var_along), (across, var_across),
-                                             (innovation[2], tt))):
+                                             (innovation[2], s[5]))):
             z = value / math.sqrt(var)
             up, down = 2 * axis, 2 * axis + 1
             self._cusum[up] = max(0.0, self._cusum[up] + z - CUSUM_SLACK)

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from forklift_nav.core.covariance import inverse, kalman_update, mahalanobis
+from forklift_nav.core.covariance import along_across, inverse, kalman_update, mahalanobis
 
 
 def symmetric(m: np.ndarray) -> tuple[float, ...]:
@@ -35,3 +35,12 @@ def test_inverse_mahalanobis_and_the_kalman_update_are_numpys(seed: int) -> None
 def test_a_covariance_that_is_not_positive_has_no_inverse() -> None:
     assert inverse((1.0, 0.0, 0.0, 0.0, 0.0, 1.0)) is None
     assert mahalanobis((1.0, 0.0, 0.0), (0.0,) * 6) == math.inf
+
+
+@pytest.mark.parametrize('heading', [0.0, 0.7, -2.5])
+def test_along_and_across_are_the_rotated_position_variances(heading: float) -> None:
+    p = random_covariance(np.random.default_rng(9))
+    c, s = math.cos(heading), math.sin(heading)
+    rotation = np.array([[c, s], [-s, c]])            # map -> along, across
+    rotated = rotation @ p[:2, :2] @ rotation.T
+    assert along_across(symmetric(p), heading) == pytest.approx((rotated[0, 0], rotated[1, 1]))
