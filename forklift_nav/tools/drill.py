@@ -134,11 +134,6 @@ class Drill:
         """The latest `at`."""
         return max(f.at for f in self.faults)
 
-    @property
-    def last_end(self) -> float:
-        """When the last transient fault is undone (its onset for a persistent one)."""
-        return max(f.at if f.end is None else f.end for f in self.faults)
-
 
 def load_drill(path: Path, nodes: Collection[str]) -> Drill:
     """Read and check a drill file; `nodes` are those a kill or pause may name."""

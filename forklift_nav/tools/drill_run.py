@@ -140,7 +140,7 @@ class Injector:
         self._events = sorted(
             [(f.at, k, True) for k, f in enumerate(drill.faults) if not f.standing]
             + [(f.end, k, False) for k, f in enumerate(drill.faults) if f.end is not None],
-            key=lambda e: (e[0], not e[2]))    # an undo before a new onset at the same time
+            key=_event_order)
         self._standing = [k for k, f in enumerate(drill.faults) if f.standing]
         self._rate = NAV200_DRIVER.resolve(args.params_file, ns)['rate']
         kinds = {f.kind for f in drill.faults}
@@ -164,8 +164,8 @@ class Injector:
         """When the latest fault so far was made (s after the goal)."""
         return max((i.onset for i in self.injections if i.onset is not None), default=0.0)
 
-    def settled(self, t: float) -> bool:
-        """Every fault made, and every transient one undone, by `t`."""
+    def settled(self) -> bool:
+        """Every fault made, and every transient one undone, by now."""
         return not self._events and not self._standing and all(
             i.onset is not None and (i.fault.persistent or i.cleared is not None)
             for i in self.injections)
@@ -175,11 +175,11 @@ class Injector:
         if mode in STANDS:
             for k in self._standing:
                 span = self.injections[k].fault.span
-                self._events.insert(0, (t, k, True))
+                self._events.append((t, k, True))
                 if span is not None:
                     self._events.append((t + span, k, False))
             self._standing.clear()
-            self._events.sort(key=lambda e: (e[0], not e[2]))
+            self._events.sort(key=_event_order)
         while self._events and self._events[0][0] <= t:
             _, k, start = self._events.pop(0)
             injection = self.injections[k]
@@ -276,6 +276,11 @@ class Injector:
         for name in list(self.paused):
             self.graph.process(name).send_signal(signal.SIGCONT)
         self.paused.clear()
+
+
+def _event_order(event: tuple[float, int, bool]) -> tuple[float, bool]:
+    """By time, an undo before a new onset at the same time."""
+    return event[0], not event[2]
 
 
 def _stop(children: list[subprocess.Popen]) -> list[int]:
@@ -393,7 +398,7 @@ def _loop(node: Node, graph: Any, observer: Any, args: argparse.Namespace, drill
             return 'failed', resent
         if t > args.timeout:
             return 'timeout', resent
-        if not injector.settled(t):
+        if not injector.settled():
             continue
         if recorder.mode == 'reached':
             return 'reached', resent

@@ -146,7 +146,8 @@ faults:
     assert by_kind['kill nav200_driver'].persistent
     assert by_kind['pause configuration_controller'].end == 32.0
     assert all(type(v) is float for f in drill.faults for v in (f.at, f.dx, f.hz))
-    assert drill.persistent and drill.last_onset == 30.0 and drill.last_end == 32.0
+    assert drill.persistent and drill.last_onset == 30.0
+    assert max(f.end for f in drill.faults if f.end is not None) == 32.0
 
 
 def test_an_offset_may_grow_in_and_wait_for_the_truck_to_stand() -> None:
@@ -167,7 +168,7 @@ faults:
   - {kind: plc_unplug, at: 5, duration: 2}
   - {kind: pose_freeze, at: 6, duration: 1}
 ''', NODES)
-    assert len(drill.faults) == 3 and not drill.persistent and drill.last_end == 7.0
+    assert len(drill.faults) == 3 and not drill.persistent and drill.faults[-1].end == 7.0
 
 
 @pytest.mark.parametrize('path', EXAMPLES, ids=[p.stem for p in EXAMPLES])
