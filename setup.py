@@ -35,6 +35,7 @@ setup(
             'plc_bridge = forklift_nav.nodes.plc_bridge:main',
             'configuration_controller = forklift_nav.nodes.configuration_controller:main',
             'send_goal = forklift_nav.tools.send_goal:main',
+            'operator_call = forklift_nav.tools.operator_call:main',
             'plant_simulator = forklift_nav.nodes.plant_simulator:main',
             'bringup = forklift_nav.tools.bringup:main',
             'bag_record = forklift_nav.nodes.bag_tools:bag_record',

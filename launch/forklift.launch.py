@@ -4,6 +4,8 @@
     ros2 launch forklift_nav forklift.launch.py namespace:=truck1  # under /truck1
     ros2 launch forklift_nav forklift.launch.py rviz:=true         # and rviz2 (installed apart)
     ros2 launch forklift_nav forklift.launch.py sim:=false params_file:=/etc/forklift.yaml
+    ros2 launch forklift_nav forklift.launch.py sim:=false namespace:=truck1 \
+        security:=true keystore:=/etc/forklift/keystore                 # under SROS2, Enforce
 
 The same graph as the `bringup` command: plant simulator (unless sim:=false), NAV200 driver,
 PLC bridge, configuration controller and forklift_visualizer (for rviz2), all with one params
@@ -13,6 +15,13 @@ ports of the params file. `use_sim_time:=true` is for nodes run against a bag pl
 (`bag_play --clock`); the simulator here runs in real time and publishes no /clock. The
 simulated graph stays on this machine (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST unless set), so
 that a demo never reaches a real truck on the same network.
+
+Every node runs in its own enclave, `--enclave <namespace>/<node>` (rviz2's node is `rviz`),
+which is what its certificate and permissions in an `sros2_keystore` keystore are made for.
+`security:=true` sets ROS_SECURITY_ENABLE=true, ROS_SECURITY_STRATEGY=Enforce and
+ROS_SECURITY_KEYSTORE (`keystore:=`, else the variable's value) for every node, after checking
+each enclave it will start as Fast DDS will (`sros2_keystore.verify_keystore`); a secured graph
+runs on the wall clock, so not with `use_sim_time:=true`.
 
 Why every node gets a namespace, even the root one: launch_ros writes a node's dict parameters
 to a temporary params file keyed by the node's fully qualified name when the node has a name
@@ -26,7 +35,11 @@ qualified key is new, comes last and wins. `graph` is plain Python, without laun
 tests start the executables with exactly these arguments (test/test_launch_file.py).
 """
 import os
+from pathlib import Path
 from typing import Any, NamedTuple
+
+from forklift_nav.tools.sros2_keystore import domain_id, verify_keystore
+from forklift_nav.tools.sros2_policy import enclave_path, RVIZ
 
 SIM_DIR = '/tmp/forklift_nav'       # the simulator's pty links, one folder per namespace
 FLAGS = {'true': True, '1': True, 'false': False, '0': False}   # as launch's conditions read them
@@ -67,6 +80,22 @@ def graph(sim: bool, namespace: str, use_sim_time: bool) -> list[NodeSpec]:
     return nodes
 
 
+def security_environment(security: bool, keystore: str, use_sim_time: bool,
+                         enclaves: list[str]) -> dict[str, str]:
+    """The ROS_SECURITY_* variables of a secured launch ({} without security), else ValueError."""
+    if not security:
+        return {}
+    if use_sim_time:
+        raise ValueError('security:=true runs on the wall clock, not with use_sim_time:=true')
+    if not keystore:
+        raise ValueError('security:=true needs keystore:=DIR (or ROS_SECURITY_KEYSTORE)')
+    problems = verify_keystore(Path(keystore), enclaves, domain_id())
+    if problems:
+        raise ValueError(f'keystore {keystore}: {"; ".join(problems)}')
+    return {'ROS_SECURITY_ENABLE': 'true', 'ROS_SECURITY_STRATEGY': 'Enforce',
+            'ROS_SECURITY_KEYSTORE': keystore}
+
+
 def generate_launch_description():
     """The launch description of the forklift graph, with the simulator unless sim:=false."""
     from ament_index_python.packages import get_package_share_directory
@@ -77,20 +106,35 @@ def generate_launch_description():
 
     from launch import LaunchDescription
 
-    def nodes(context):
-        namespace = LaunchConfiguration('namespace').perform(context)
-        params_file = LaunchConfiguration('params_file').perform(context)
-        specs = graph(flag('sim', LaunchConfiguration('sim').perform(context)), namespace,
-                      flag('use_sim_time', LaunchConfiguration('use_sim_time').perform(context)))
-        # namespace= always (also ''): see the module docstring for why.
-        return [Node(package='forklift_nav', executable=spec.executable, name=spec.executable,
-                     namespace=namespace, output='screen',
-                     parameters=[params_file, spec.overrides]) for spec in specs]
-
     share = get_package_share_directory('forklift_nav')
-    rviz = Node(package='rviz2', executable='rviz2', output='screen',
-                arguments=['-d', os.path.join(share, 'rviz', 'forklift_nav.rviz')],
-                condition=IfCondition(LaunchConfiguration('rviz')))
+
+    def nodes(context):
+        def value(name):
+            return LaunchConfiguration(name).perform(context)
+
+        namespace = value('namespace')
+        ns = '/' + namespace.strip('/') if namespace.strip('/') else ''
+        use_sim_time = flag('use_sim_time', value('use_sim_time'))
+        specs = graph(flag('sim', value('sim')), namespace, use_sim_time)
+        rviz = flag('rviz', value('rviz'))
+        names = [spec.executable for spec in specs] + ([RVIZ] if rviz else [])
+        environment = security_environment(flag('security', value('security')),
+                                           value('keystore'), use_sim_time,
+                                           [enclave_path(ns, name) for name in names])
+        actions = [SetEnvironmentVariable(k, v) for k, v in environment.items()]
+        # namespace= always (also ''): see the module docstring for why.
+        actions += [Node(package='forklift_nav', executable=spec.executable,
+                         name=spec.executable, namespace=namespace, output='screen',
+                         parameters=[value('params_file'), spec.overrides],
+                         ros_arguments=['--enclave', enclave_path(ns, spec.executable)])
+                    for spec in specs]
+        if rviz:     # names relative to the namespace in its config: it sees this truck
+            actions.append(Node(package='rviz2', executable='rviz2', namespace=namespace,
+                                output='screen', ros_arguments=['--enclave',
+                                                                enclave_path(ns, RVIZ)],
+                                arguments=['-d', os.path.join(share, 'rviz',
+                                                              'forklift_nav.rviz')]))
+        return actions
 
     default_params = os.path.join(share, 'config', 'forklift_nav.yaml')
     return LaunchDescription([
@@ -108,6 +152,11 @@ def generate_launch_description():
                                condition=IfCondition(LaunchConfiguration('sim'))),
         DeclareLaunchArgument('rviz', default_value='false',
                               description='start rviz2 with share/forklift_nav/rviz'),
+        DeclareLaunchArgument('security', default_value='false',
+                              description='run under SROS2 (Enforce) with the keystore'),
+        DeclareLaunchArgument('keystore',
+                              default_value=EnvironmentVariable('ROS_SECURITY_KEYSTORE',
+                                                                default_value=''),
+                              description='an sros2_keystore keystore, for security:=true'),
         OpaqueFunction(function=nodes),
-        rviz,
     ])

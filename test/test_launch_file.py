@@ -3,8 +3,9 @@
 launch_ros is not in the wheel environment, so `launch_ros_command` builds what launch_ros
 (branch jazzy) builds for each `Node` of the launch file, read from its source:
 
-- `launch_ros/actions/node.py`, `Node.__init__`: `[executable, '--ros-args', '-r',
-  '__node:=<name>']` (a name is given);
+- `launch_ros/actions/node.py`, `Node.__init__`: `[executable, '--ros-args',
+  *ros_arguments, '--ros-args', '-r', '__node:=<name>']` (`ros_arguments` given, then the
+  arguments launch_ros reserves, a name being given);
 - `Node._perform_substitutions`: with a namespace, `-r __ns:=<ns>`, the namespace made absolute
   (`launch_ros/utilities/namespace_utils.py`, `prefix_namespace` then
   `make_namespace_absolute`: '' becomes '/'); then for each entry of `parameters`, in order,
@@ -33,7 +34,7 @@ import re
 from types import ModuleType
 
 from geometry_msgs.msg import PoseStamped
-from process_harness import Processes, tool
+from process_harness import Processes, run_tool, tool
 import pytest
 from ros_harness import namespace as unique_namespace
 from ros_harness import RosTestNode
@@ -41,6 +42,7 @@ from sensor_msgs.msg import JointState
 import yaml
 
 from forklift_nav.params.params_file import default_params_file, node_params
+from forklift_nav.tools.sros2_policy import enclave_path
 
 ROOT = Path(__file__).resolve().parents[1]
 LAUNCH = ROOT / 'launch' / 'forklift.launch.py'
@@ -70,11 +72,11 @@ def launch_ros_command(spec, namespace: str | None, params_file: Path,
     spec.overrides])`; namespace=None is a Node without one (as the launch file had it).
     """
     name = spec.executable
-    cmd = [tool(name), '--ros-args', '-r', f'__node:={name}']
+    ns = '/' if namespace is None else '/' + namespace.strip('/')
+    cmd = [tool(name), '--ros-args', '--enclave', enclave_path(ns, name),
+           '--ros-args', '-r', f'__node:={name}']
     key = '/**'
     if namespace is not None:
-        ns = namespace if namespace.startswith('/') else '/' + namespace
-        ns = ns if ns == '/' else ns.rstrip('/')
         cmd += ['-r', f'__ns:={ns}']
         key = ('' if ns == '/' else ns) + '/' + name
     dict_file = tmp / f'launch_params_{name}'
@@ -131,13 +133,44 @@ def test_every_node_is_given_the_namespace_argument():
     assert len(ours) == 1
     keywords = ours[0]
     assert keywords['namespace'] == 'namespace' and keywords['name'] == 'spec.executable'
-    assert keywords['parameters'] == '[params_file, spec.overrides]'
-    # The other one is rviz2 with the shipped config, started only with rviz:=true.
+    assert keywords['parameters'] == "[value('params_file'), spec.overrides]"
+    assert keywords['ros_arguments'] == "['--enclave', enclave_path(ns, spec.executable)]"
+    # The other one is rviz2 with the shipped config, under the namespace, in its enclave.
     (rviz,) = [c for c in calls if c['package'] != "'forklift_nav'"]
     assert rviz['executable'] == "'rviz2'" and "'forklift_nav.rviz'" in rviz['arguments']
+    assert rviz['namespace'] == 'namespace'
+    assert rviz['ros_arguments'] == "['--enclave', enclave_path(ns, RVIZ)]"
     names = {n.args[0].value for n in ast.walk(ast.parse(LAUNCH.read_text()))
              if isinstance(n, ast.Call) and getattr(n.func, 'id', '') == 'DeclareLaunchArgument'}
-    assert names == {'params_file', 'sim', 'namespace', 'use_sim_time', 'rviz'}
+    assert names == {'params_file', 'sim', 'namespace', 'use_sim_time', 'rviz', 'security',
+                     'keystore'}
+
+
+@pytest.fixture(scope='module')
+def truck_keystore(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    root = tmp_path_factory.mktemp('launch_keystore') / 'ks'
+    out = run_tool('-m', 'forklift_nav.tools.sros2_keystore', '--keystore', str(root),
+                   '--namespace', '/truck1', '--real')
+    assert out.returncode == 0, out.stderr
+    return root
+
+
+def test_security_sets_the_three_variables_for_a_keystore_the_nodes_start_under(
+        truck_keystore: Path):
+    nodes = [enclave_path('/truck1', s.executable) for s in launch_file.graph(False, 'truck1',
+                                                                              False)]
+    assert launch_file.security_environment(False, '', True, nodes) == {}
+    assert launch_file.security_environment(True, str(truck_keystore), False, nodes) == {
+        'ROS_SECURITY_ENABLE': 'true', 'ROS_SECURITY_STRATEGY': 'Enforce',
+        'ROS_SECURITY_KEYSTORE': str(truck_keystore)}
+    for args, words in (((True, '', False, nodes), 'needs keystore:=DIR'),
+                        ((True, str(truck_keystore), True, nodes), 'the wall clock'),
+                        ((True, str(truck_keystore), False, [*nodes, '/truck1/rviz']),
+                         '/truck1/rviz: no '),
+                        ((True, str(truck_keystore), False, ['/configuration_controller']),
+                         '/configuration_controller: no ')):
+        with pytest.raises(ValueError, match=words):
+            launch_file.security_environment(*args)
 
 
 @pytest.mark.parametrize('namespace', ['', 'truck1', '/fleet/truck2'])
@@ -185,6 +218,10 @@ def test_launched_nodes_open_the_simulators_ports(tmp_path: Path, processes: Pro
     assert f"PLC link on {ports['plc']} " in bridge.output()
     # The ports work: fixes from the simulated NAV200, feedback frames from the simulated PLC.
     ros.spin_until(lambda: poses and feedback, 'a pose and drive feedback', 30.0)
+    enclaves = {(node_ns, node): enclave for node, node_ns, enclave in
+                ros.node.get_node_names_and_namespaces_with_enclaves()}
+    assert {name: enclaves.get((namespace, name)) for name in started} == {
+        name: f'{namespace}/{name}' for name in started}
     for process in started.values():
         assert process.stop() == 0, process.output()
         assert '/dev/nav200' not in process.output() and '/dev/ttyS0' not in process.output()

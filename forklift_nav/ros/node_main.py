@@ -117,6 +117,29 @@ def make_executor() -> Executor:
     return EventsExecutor()
 
 
+def split_ros_args(argv: list[str] | None) -> tuple[list[str], list[str]]:
+    """(the command's own arguments, its `--ros-args ...`) of a command line (sys.argv's)."""
+    argv = sys.argv[1:] if argv is None else argv
+    ros_args = argv[argv.index('--ros-args'):] if '--ros-args' in argv else []
+    return argv[:len(argv) - len(ros_args)], ros_args
+
+
+def run_command(name: str, ros_args: list[str], body: Callable[[Node], int]) -> int:
+    """`body(node)` for a command-line tool's node `name`, with its ROS arguments: the exit code.
+
+    130 on Ctrl-C; the node and the context are released in any case.
+    """
+    init([name, *ros_args])
+    node = rclpy.create_node(name)
+    try:
+        return body(node)
+    except KeyboardInterrupt:
+        return 130
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
 def run_node(make_node: Callable[[], N], args: list[str] | None = None,
              last_words: Callable[[N], None] | None = None, name: str = 'forklift_nav') -> int:
     """Build a node, spin it until Ctrl-C, SIGTERM or shutdown, then call `last_words`.

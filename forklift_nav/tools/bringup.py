@@ -2,7 +2,7 @@
 
     bringup [--params-file F] [--namespace NS] [--real] [--start X Y THETA]
             [--goal X Y THETA [--timeout S] [--plot FILE.png]] [--record DIR]
-            [--log-dir DIR] [--startup-timeout S]
+            [--log-dir DIR] [--startup-timeout S] [--keystore DIR]
             [--drill FILE.yaml [--drill-report FILE.json]]
 
 By default it starts `plant_simulator` (hardware mode: NAV200 and PLC emulators on ptys),
@@ -21,10 +21,16 @@ Ctrl-C. It stops the graph in an order that leaves the truck commanded to zero: 
 controller first (a zero-speed command), then the bridge (a last zero frame with enable off),
 then the recorder and the rest.
 
-With `--drill FILE.yaml` (simulated, with `--goal`) it injects the file's faults on time and
-prints their measured figures (`forklift_nav.tools.drill`, `drill_run`, `drill_figures`). A bad
-command line (a drill file, a params file, a number that is not finite) is refused with one
-line and exit code 2 before any process starts.
+Every node, bringup's own too, runs in its enclave `<namespace>/<node>`. With `--keystore DIR`
+(or ROS_SECURITY_ENABLE=true and ROS_SECURITY_KEYSTORE=DIR set) the graph runs under SROS2:
+bringup sets ROS_SECURITY_ENABLE=true, ROS_SECURITY_STRATEGY=Enforce and ROS_SECURITY_KEYSTORE,
+and first checks every enclave it will start as Fast DDS will (`sros2_keystore.verify_keystore`),
+so that a keystore the nodes cannot start under is one line, not a graph that does not come up.
+
+With `--drill FILE.yaml` (simulated, with `--goal`, without security) it injects the file's
+faults on time and prints their measured figures (`forklift_nav.tools.drill`, `drill_run`,
+`drill_figures`). A bad command line (a drill file, a params file, a number that is not
+finite, a keystore) is refused with one line and exit code 2 before any process starts.
 """
 from __future__ import annotations
 
@@ -57,7 +63,16 @@ from forklift_nav.tools.cli import OneLineParser
 from forklift_nav.tools.drill import Drill, DrillError, load_drill
 from forklift_nav.tools.drill_run import run_drill
 from forklift_nav.tools.send_goal import goal_message
-from forklift_nav.tools.truck_graph import Graph, new_run_dir, Observer, run_name, waiting_for
+from forklift_nav.tools.sros2_keystore import domain_id, verify_keystore
+from forklift_nav.tools.sros2_policy import BRINGUP, enclave_path, normalize_namespace
+from forklift_nav.tools.truck_graph import (
+    Graph,
+    GRAPH_NODES,
+    new_run_dir,
+    Observer,
+    run_name,
+    waiting_for,
+)
 
 # What a drill may kill or pause: the graph's nodes but the truck (plant_simulator) and the
 # recorder (a restart would need a new bag).
@@ -84,6 +99,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help="each run's node logs go to a new DIR/<date>-<time>")
     parser.add_argument('--startup-timeout', type=float, default=30.0, metavar='S',
                         help='[s] for every node to come up')
+    parser.add_argument('--keystore', type=Path, metavar='DIR',
+                        help='run under SROS2 (Enforce) with this keystore (sros2_keystore)')
     parser.add_argument('--drill', type=Path, metavar='FILE.yaml',
                         help='inject the faults of a drill file (simulated, with --goal)')
     parser.add_argument('--drill-report', type=Path, metavar='FILE.json',
@@ -153,6 +170,33 @@ def check_params_file(parser: argparse.ArgumentParser,
     return controller
 
 
+def check_security(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    """`args.keystore` from the command line or the environment, its enclaves verified.
+
+    The enclaves are those bringup starts: the graph's nodes, the recorder, bringup's own.
+    A keystore they cannot start under exits with one line and code 2.
+    """
+    if args.keystore is None and os.environ.get('ROS_SECURITY_ENABLE') == 'true':
+        if not os.environ.get('ROS_SECURITY_KEYSTORE'):
+            parser.error('ROS_SECURITY_ENABLE=true without ROS_SECURITY_KEYSTORE: give '
+                         '--keystore DIR')
+        args.keystore = Path(os.environ['ROS_SECURITY_KEYSTORE'])
+    if args.keystore is None:
+        return
+    nodes = [*([] if args.real else [PLANT_SIMULATOR.node]), *GRAPH_NODES, BRINGUP,
+             *(['bag_record'] if args.record is not None else [])]
+    try:
+        ns = normalize_namespace(args.namespace)
+        problems = verify_keystore(args.keystore, [enclave_path(ns, n) for n in nodes],
+                                   domain_id())
+    except ValueError as exc:
+        parser.error(str(exc))
+    if problems:
+        more = f' (and {len(problems) - 1} more)' if len(problems) > 1 else ''
+        parser.error(f'--keystore {args.keystore}: {problems[0]}{more}; see '
+                     f'sros2_keystore --keystore {args.keystore} --verify')
+
+
 def check_drill(parser: argparse.ArgumentParser, args: argparse.Namespace) -> Drill | None:
     """The drill of the command line, checked; a refusal exits with one line and code 2."""
     if args.drill is None:
@@ -161,6 +205,9 @@ def check_drill(parser: argparse.ArgumentParser, args: argparse.Namespace) -> Dr
         return None
     if args.real:
         parser.error('--drill runs on the simulated graph, not with --real')
+    if args.keystore is not None:
+        # A drill sets other nodes' parameters and lets a stranger join: no enclave may.
+        parser.error('--drill runs without DDS security, not with a keystore')
     if args.goal is None:
         parser.error('--drill needs --goal (its times count from the goal)')
     try:
@@ -275,7 +322,9 @@ def check_args(argv: Sequence[str] | None) -> tuple[argparse.Namespace, Drill | 
     check_numbers(parser, args)
     check_outputs(parser, args)
     controller = check_params_file(parser, args)
-    return args, check_drill(parser, args), controller
+    drill = check_drill(parser, args)
+    check_security(parser, args)
+    return args, drill, controller
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -289,10 +338,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     name = run_name()
     args.log_dir = new_run_dir(args.log_dir, name)
     print(f'bringup: logs in {args.log_dir}', flush=True)
-    init(signal_handler_options=SignalHandlerOptions.NO)
+    if args.keystore is not None:       # for bringup's node and every node it starts
+        os.environ.update(ROS_SECURITY_ENABLE='true', ROS_SECURITY_STRATEGY='Enforce',
+                          ROS_SECURITY_KEYSTORE=str(args.keystore.resolve()))
+    ns = args.namespace.rstrip('/')
+    init(['bringup', '--ros-args', '--enclave', enclave_path(ns, BRINGUP)],
+         signal_handler_options=SignalHandlerOptions.NO)
     stop = stop_on_signals()
-    node = rclpy.create_node('bringup')
-    observer = Observer(node, args.namespace, DriveJoints.from_params(controller))
+    node = rclpy.create_node(BRINGUP, namespace=ns or '/')
+    observer = Observer(node, args.namespace, DriveJoints.from_params(controller),
+                        simulated=not args.real)
     graph = None
     try:
         graph = Graph(args, name)

@@ -25,7 +25,7 @@ from rclpy.qos import QoSProfile
 
 from forklift_nav.core.geometry import Pose2D
 from forklift_nav.ros.messages import pose_message
-from forklift_nav.ros.node_main import init
+from forklift_nav.ros.node_main import run_command, split_ros_args
 from forklift_nav.tools.cli import finite, OneLineParser, positive
 
 
@@ -141,23 +141,12 @@ def wait_for_outcome(node: Node, statuses: list[DiagnosticStatus],
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of `ros2 run forklift_nav send_goal`."""
-    argv = sys.argv[1:] if argv is None else argv
-    ros_args = argv[argv.index('--ros-args'):] if '--ros-args' in argv else []
-    mine = argv[:len(argv) - len(ros_args)]
+    mine, ros_args = split_ros_args(argv)
     parser = build_parser()
     args = parser.parse_args(mine)
     if not args.cancel and None in (args.x, args.y, args.theta):
         parser.error('give X Y THETA (or --cancel)')
-    init(['send_goal', *ros_args])
-    node = rclpy.create_node('send_goal')
-    try:
-        return send(args, node)
-    except KeyboardInterrupt:
-        return 130
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-
+    return run_command('send_goal', ros_args, lambda node: send(args, node))
 
 if __name__ == '__main__':
     sys.exit(main())

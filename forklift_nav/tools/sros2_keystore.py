@@ -1,7 +1,7 @@
 """`sros2_keystore`: an SROS2 keystore with an enclave and a signed permissions file per node.
 
-    python -m forklift_nav.tools.sros2_keystore --keystore DIR [--namespace NS]
-        [--goal-sender NODE ...] [--days N] [--real]
+    python -m forklift_nav.tools.sros2_keystore --keystore DIR [--namespace NS] [--real]
+        [--goal-sender NODE ...] [--operator NODE] [--params-file F] [--days N] [--verify]
 
 Writes what `ros2 security create_keystore`, `create_enclave` and `create_permission` write
 (sros2 0.13, Jazzy), with the same layout, algorithms and file formats, but with the truck's
@@ -20,8 +20,9 @@ policy (`forklift_nav.tools.sros2_policy`) instead of sros2's allow-everything d
 Run it again on the same DIR and it keeps the CA, the governance and every enclave's key and
 certificate (as sros2 does), and rewrites the permissions; other namespaces' enclaves are left
 alone, so one CA can serve several trucks. The permissions name the domain of ROS_DOMAIN_ID
-(default 0), as sros2's do. `--real` leaves `plant_simulator` out (nothing but the driver may
-then publish `pose`). A DIR that exists, is not empty and is not a keystore, a bad namespace or
+(default 0), as sros2's do, and follow the params file (the driver's `use_speed_input`).
+`--verify` writes nothing and checks every enclave as Fast DDS will when a node starts
+(`verify_enclave`). A DIR that exists, is not empty and is not a keystore, a bad namespace or
 node name gives one line on stderr and exit code 2. No ROS imports: `cryptography` only.
 """
 from __future__ import annotations
@@ -32,24 +33,28 @@ import datetime
 import os
 from pathlib import Path
 import sys
+import xml.etree.ElementTree as ET
 
 from cryptography import x509
 from cryptography.exceptions import InvalidSignature
 from cryptography.hazmat.primitives import hashes, serialization
 from cryptography.hazmat.primitives.asymmetric import ec
-from cryptography.hazmat.primitives.serialization import pkcs7
 from cryptography.x509.oid import NameOID
 
-from forklift_nav.tools.cli import OneLineParser
+from forklift_nav.nav200.parameters import NAV200_DRIVER
+from forklift_nav.sim.parameters import PLANT_SIMULATOR
+from forklift_nav.tools.cli import OneLineParser, whole_number
 from forklift_nav.tools.sros2_policy import (
     DEFAULT_GOAL_SENDERS,
     EnclaveSpec,
     governance_domains,
     governance_xml,
+    normalize_namespace,
     permissions_xml,
     policy_xml,
     truck_enclaves,
 )
+from forklift_nav.tools.sros2_smime import sign, SignatureError, verified_content
 
 PUBLIC, PRIVATE, ENCLAVES = 'public', 'private', 'enclaves'
 CA_COMMON_NAME = 'sros2CA'              # sros2.keystore._keystore._DEFAULT_COMMON_NAME
@@ -135,19 +140,11 @@ def load_key(path: Path) -> PrivateKey:
     return key
 
 
-def sign_smime(cert: Certificate, key: PrivateKey, content: bytes) -> bytes:
-    """S/MIME detached signature with the text/plain header, as sros2's `_sign_bytes_pkcs7`."""
-    builder = pkcs7.PKCS7SignatureBuilder().set_data(content).add_signer(
-        cert, key, hashes.SHA256())
-    return builder.sign(serialization.Encoding.SMIME,
-                        [pkcs7.PKCS7Options.Text, pkcs7.PKCS7Options.DetachedSignature])
-
-
 def sign_file(root: Path, unsigned: Path, signed: Path) -> None:
     """`signed` = `unsigned` signed by the keystore's permissions CA."""
     cert = load_cert(root / PUBLIC / 'permissions_ca.cert.pem')
     key = load_key(root / PRIVATE / 'permissions_ca.key.pem')
-    signed.write_bytes(sign_smime(cert, key, unsigned.read_bytes()))
+    signed.write_bytes(sign(cert, key, unsigned.read_bytes()))
 
 
 def create_symlink(src: Path, dst: Path) -> None:
@@ -283,6 +280,80 @@ def stale_enclaves(root: Path, namespace: str, specs: Sequence[EnclaveSpec]) -> 
                   if (child / 'key.pem').is_file() and f'{namespace}/{child.name}' not in wanted)
 
 
+# What Fast DDS reads of an enclave (rmw_dds_common security file names), crl.pem being optional.
+ENCLAVE_FILES = ('identity_ca.cert.pem', 'cert.pem', 'key.pem', 'permissions_ca.cert.pem',
+                 'governance.p7s', 'permissions.p7s')
+
+
+def verify_enclave(root: Path, path: str, domain: str) -> list[str]:
+    """What would keep a node from starting in this enclave under Enforce ([] if nothing).
+
+    The checks Fast DDS makes when a participant starts: the certificate is the identity CA's,
+    for CN=<path>, current, and the key's; the governance and the permissions are signed by the
+    permissions CA; the permissions grant that subject in `domain` now; the governance covers
+    `domain`.
+    """
+    folder = enclave_dir(root, path)
+    missing = [name for name in ENCLAVE_FILES if not (folder / name).is_file()]
+    if missing:
+        return [f'{path}: no {", ".join(missing)} in {folder}']
+    problems = []
+    if not _current(folder / 'cert.pem', folder / 'key.pem',
+                    load_cert(folder / 'identity_ca.cert.pem'), path):
+        problems.append(f"{path}: cert.pem is not a current certificate for CN={path} from "
+                        "the identity CA, with key.pem's key")
+    ca = load_cert(folder / 'permissions_ca.cert.pem')
+    documents = {}
+    for name in ('governance.p7s', 'permissions.p7s'):
+        try:
+            documents[name] = verified_content((folder / name).read_bytes(), ca).decode()
+        except (SignatureError, UnicodeDecodeError) as exc:
+            problems.append(f'{path}: {name}: {exc}')
+    if 'governance.p7s' in documents and domain not in governance_domains(
+            documents['governance.p7s']):
+        problems.append(f'{path}: the governance does not cover domain {domain}')
+    if 'permissions.p7s' in documents:
+        problems += [f'{path}: permissions.p7s: {why}' for why in
+                     _grant_problems(documents['permissions.p7s'], path, domain)]
+    return problems
+
+
+def _grant_problems(text: str, path: str, domain: str) -> list[str]:
+    """Why a permissions document does not let CN=<path> in `domain` now ([] if it does)."""
+    try:
+        grants = ET.fromstring(text).findall('permissions/grant')
+    except ET.ParseError as exc:
+        return [f'not XML ({exc})']
+    mine = [g for g in grants if g.findtext('subject_name') == f'CN={path}']
+    if not mine:
+        return [f'no grant for CN={path}']
+    grant = mine[0]
+    now = datetime.datetime.now(datetime.UTC).replace(tzinfo=None).isoformat()
+    problems = []
+    if not grant.findtext('validity/not_before', '') <= now <= grant.findtext(
+            'validity/not_after', ''):
+        problems.append(f'the grant is not valid now ({now})')
+    if domain not in {e.text for e in grant.iterfind('allow_rule/domains/id')}:
+        problems.append(f'the grant is not for domain {domain}')
+    return problems
+
+
+def verify_keystore(root: Path, paths: Sequence[str] | None = None,
+                    domain: str = '0') -> list[str]:
+    """The problems of these enclaves (all of the keystore's without `paths`), one line each.
+
+    Only `enclaves/` is read: the nodes need no more (`private/` stays off the truck).
+    """
+    if not (root / ENCLAVES).is_dir():
+        return [f'{root} is not an SROS2 keystore (it has no {ENCLAVES}/)']
+    if paths is None:
+        paths = sorted('/' + str(cert.parent.relative_to(root / ENCLAVES))
+                       for cert in (root / ENCLAVES).rglob('cert.pem'))
+        if not paths:
+            return [f'{root} has no enclaves']
+    return [problem for path in paths for problem in verify_enclave(root, path, domain)]
+
+
 def write_keystore(root: Path, specs: Sequence[EnclaveSpec], days: int = DEFAULT_DAYS,
                    domain: str = '0') -> tuple[bool, list[str]]:
     """The keystore, the enclaves of `specs` and their policy file.
@@ -299,16 +370,6 @@ def write_keystore(root: Path, specs: Sequence[EnclaveSpec], days: int = DEFAULT
 
 # --- command line --------------------------------------------------------------------------------
 
-def _days(text: str) -> int:
-    try:
-        days = int(text)
-    except ValueError:
-        days = 0
-    if not 1 <= days <= MAX_DAYS:
-        raise argparse.ArgumentTypeError(f'{text!r} is not a number of days (1..{MAX_DAYS})')
-    return days
-
-
 def build_parser() -> argparse.ArgumentParser:
     """The command line of `sros2_keystore`."""
     parser = OneLineParser(prog='sros2_keystore', description=__doc__.splitlines()[0])
@@ -317,12 +378,30 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--namespace', default='', help="of the truck's nodes, e.g. /truck1")
     parser.add_argument('--goal-sender', nargs='+', action='extend', metavar='NODE',
                         help='node names that may publish goal_pose (default: '
-                             f"{' '.join(DEFAULT_GOAL_SENDERS)})")
-    parser.add_argument('--days', type=_days, default=DEFAULT_DAYS,
+                             f"{' '.join(DEFAULT_GOAL_SENDERS)}; bringup and rviz are known)")
+    parser.add_argument('--operator', metavar='NODE',
+                        help="the one node that may call the controller's ~/accept_pose and "
+                             '~/cancel (operator_call); none without it')
+    parser.add_argument('--params-file', type=Path, metavar='F',
+                        help="the nodes' params file (default: the shipped one)")
+    parser.add_argument('--days', type=whole_number(1, MAX_DAYS, 'days'), default=DEFAULT_DAYS,
                         help=f'validity of new certificates (default {DEFAULT_DAYS})')
     parser.add_argument('--real', action='store_true',
-                        help='the real truck: no plant_simulator enclave')
+                        help='the real truck: no simulator, no replay')
+    parser.add_argument('--verify', action='store_true',
+                        help='write nothing: check every enclave as Fast DDS will')
     return parser
+
+
+def policy_of(args: argparse.Namespace) -> list[EnclaveSpec]:
+    """The enclaves the command line asks for, with what its params file makes the nodes do."""
+    ns = normalize_namespace(args.namespace)
+    if not args.real and PLANT_SIMULATOR.resolve(args.params_file, ns)['mode'] != 'hardware':
+        raise ValueError('plant_simulator mode direct runs on /clock, which a secured graph '
+                         'does not carry: use mode hardware')
+    return truck_enclaves(ns, args.goal_sender or DEFAULT_GOAL_SENDERS, simulator=not args.real,
+                          operator=args.operator, speed_input=bool(NAV200_DRIVER.resolve(
+                              args.params_file, ns)['use_speed_input']))
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -331,12 +410,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     root: Path = args.keystore
     try:
-        specs = truck_enclaves(args.namespace, args.goal_sender or DEFAULT_GOAL_SENDERS,
-                               simulator=not args.real)
         domain = domain_id()
-        check_target(root, domain)
-    except ValueError as exc:
+        if not args.verify:
+            specs = policy_of(args)
+            check_target(root, domain)
+    except ValueError as exc:      # ParamError is one
         parser.error(str(exc))
+    if args.verify:
+        problems = verify_keystore(root, domain=domain)
+        for problem in problems:
+            print(f'sros2_keystore: {problem}', file=sys.stderr)
+        print(f'sros2_keystore: {root}: {"not verified" if problems else "verified"}')
+        return 1 if problems else 0
     namespace = specs[0].namespace
     try:
         new_ca, fresh = write_keystore(root, specs, args.days, domain)

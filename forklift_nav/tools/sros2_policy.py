@@ -10,11 +10,16 @@ Plain data (`truck_enclaves`) and the two XML forms of it, both as sros2 writes 
   duplicates pruned, the `ros_discovery_info` rule sros2 adds for the DDS RMWs, default DENY).
 
 Names are ROS names: relative to the node's namespace, absolute with `/`, the node's own
-with `~/`. Every node gets what rcl and rclpy create for it (`/rosout`, `/parameter_events`,
-`/clock`, the parameter and type-description services) and `/diagnostics`. Beyond that:
-only the controller publishes `drive_command`; only `nav200_driver` and the simulator publish
-`pose`; only the goal senders publish `goal_pose`; `plc_bridge` and the simulator publish
-`drive_feedback`. `bag_play` may replay only what commands nothing. No ROS imports here.
+with `~/`. The grants are what each node really creates, read from the running graph by
+`test/tools/test_enclaves.py` (publishers, subscriptions, services and clients by node), and
+nothing more. Every rclpy node gets what rclpy makes for it: `/rosout`, `/parameter_events`
+(publish only) and its parameter and type-description services. There is no `/clock`: a secured
+graph runs on the wall clock (`use_sim_time` false), as the real truck does. Beyond that only the
+controller publishes `drive_command`; only `nav200_driver` publishes `pose`; only the goal senders
+publish `goal_pose`; only `plc_bridge` publishes `drive_feedback`; only the operator may call the
+controller's `~/accept_pose` (which overrides the pose check) and `~/cancel`. A real truck's
+keystore (`simulator=False`) has no simulator and no replay: no `plant_simulator`, no `bag_play`,
+nobody hears `sim/*`. No ROS imports here.
 """
 from __future__ import annotations
 
@@ -31,10 +36,14 @@ from forklift_nav.sim.parameters import PLANT_SIMULATOR
 
 POLICY_VERSION = '0.2.0'                 # sros2.policy.POLICY_VERSION
 DEFAULT_GOAL_SENDERS = ('send_goal',)     # the node of forklift_nav.tools.send_goal
+BRINGUP = 'bringup'                       # bringup's own node (forklift_nav.tools.bringup)
+# rviz2's node: rviz_common/src/rviz_common/visualizer_app.cpp (jazzy), `init(argc, argv,
+# "rviz", false)`. Named as a goal sender, it gets the grants of `RVIZ` below.
+RVIZ = 'rviz'
 MAX_COMMON_NAME = 64                      # RFC 5280 ub-common-name: the enclave path is the CN
 
-# What rcl/rclpy (Jazzy) make for every node; sros2's test policies common/node/*.xml, with
-# the logger's topic absolute (rcl publishes /rosout whatever the namespace).
+# What rclpy (Jazzy) makes for every node, as the graph shows it: the parameter services and
+# `~/get_type_description` (rcl's type description service, on by default).
 PARAMETER_SERVICES = tuple(f'~/{name}' for name in (
     'describe_parameters', 'get_parameter_types', 'get_parameters', 'list_parameters',
     'set_parameters', 'set_parameters_atomically', 'get_type_description'))
@@ -65,12 +74,17 @@ class EnclaveSpec:
     @property
     def path(self) -> str:
         """The enclave path, which is also the subject CN of its certificate."""
-        return f'{self.namespace}/{self.node}'
+        return enclave_path(self.namespace, self.node)
 
     @property
     def ros_namespace(self) -> str:
         """The namespace as a policy's `ns` attribute has it ('/' for the root)."""
         return self.namespace or '/'
+
+
+def enclave_path(namespace: str, node: str) -> str:
+    """A node's enclave (`--enclave`): `<namespace>/<node>`, '/plc_bridge' at the root."""
+    return f'{namespace.rstrip("/")}/{node}'
 
 
 def normalize_namespace(namespace: str) -> str:
@@ -93,46 +107,75 @@ def check_node_name(name: str) -> str:
     return name
 
 
+# What rviz2 creates under the shipped rviz/forklift_nav.rviz, read from rviz2 and rclcpp
+# (jazzy), since rviz2 is not installable where the tests run: its displays' topics (that
+# config's, which test_enclaves.py compares) and the 2D Goal Pose tool's `goal_pose`
+# (rviz_default_plugins tools/goal_pose/goal_tool.cpp); `~/reset_time`
+# (rviz_common/view_controller.cpp); the TF listener's own node `transform_listener_impl_<hex>`
+# in the same process, so in the same enclave (tf2_ros/src/transform_listener.cpp, made with a
+# dedicated thread by rviz_default_plugins transformation/tf_wrapper.cpp), on `/tf` and
+# `/tf_static`, with its type description service; and the `/parameter_events` subscription of
+# every rclcpp node's TimeSource (rclcpp/src/rclcpp/time_source.cpp).
+RVIZ_DISPLAYS = ('goal_pose', 'pose', 'pose_with_covariance', 'driven_path', 'markers', 'odom')
+RVIZ_GRANTS = Grants(
+    publish=('goal_pose',),
+    subscribe=('/parameter_events', '/tf', '/tf_static', *RVIZ_DISPLAYS),
+    serve=('~/reset_time', 'transform_listener_impl_*/get_type_description'))
+
+
 def truck_enclaves(namespace: str = '', goal_senders: Sequence[str] = DEFAULT_GOAL_SENDERS,
-                   simulator: bool = True) -> list[EnclaveSpec]:
+                   simulator: bool = True, operator: str | None = None,
+                   speed_input: bool = False) -> list[EnclaveSpec]:
     """The enclaves of one truck's nodes under `namespace`; ValueError for a bad name.
 
-    Goal senders may publish `goal_pose`, call the controller's `~/cancel` and
-    `~/accept_pose`, and read all the truck's topics (bringup's node watches them), as
-    `bag_record` does. `simulator=False` leaves `plant_simulator` out, so that on the real
-    truck nothing but the driver may publish `pose`.
+    A goal sender publishes `goal_pose` and hears `controller_status` (as `send_goal`);
+    `bringup` also watches the pose, the commands, the feedback and (simulated) the truth;
+    `rviz` gets rviz2's grants. `operator` names the one enclave that may call the controller's
+    `~/accept_pose` and `~/cancel` (none without it). `simulator=False` is the real truck: no
+    simulator and no replay. `speed_input` is the driver's `use_speed_input` (it then hears
+    `drive_feedback`).
     """
     ns = normalize_namespace(namespace)
     controller = CONTROLLER.node
     nodes = {
-        controller: Grants(publish=('drive_command', 'controller_status', 'odom'),
+        controller: Grants(publish=('drive_command', 'controller_status', 'odom', '/diagnostics'),
                            subscribe=('pose', 'goal_pose', 'drive_feedback'),
                            serve=('~/cancel', '~/accept_pose')),
-        NAV200_DRIVER.node: Grants(publish=('pose', 'pose_with_covariance'),
-                                   subscribe=('drive_feedback',)),
-        # It only draws: nothing it publishes is read by the truck's nodes.
+        NAV200_DRIVER.node: Grants(publish=('pose', 'pose_with_covariance', '/diagnostics'),
+                                   subscribe=('drive_feedback',) if speed_input else ()),
+        # It only draws: nothing it publishes is read by the truck's nodes. `/tf` where
+        # tf2_ros is installed (apt).
         VISUALIZER.node: Grants(publish=('driven_path', 'markers', '/tf'),
                                 subscribe=('pose', 'odom', 'controller_status')),
-        PLC_BRIDGE.node: Grants(publish=('drive_feedback',), subscribe=('drive_command',)),
-        # Hardware mode: the truth and the cable services; direct mode also stands in for
-        # the driver (pose) and the bridge (drive_command in, drive_feedback out) and runs
-        # the clock.
-        PLANT_SIMULATOR.node: Grants(
-            publish=('sim/true_pose', 'sim/true_odom', 'pose', 'drive_feedback', '/clock'),
-            subscribe=('drive_command',), serve=('~/nav200_connected', '~/plc_connected')),
+        PLC_BRIDGE.node: Grants(publish=('drive_feedback', '/diagnostics'),
+                                subscribe=('drive_command',)),
     }
-    if not simulator:
-        del nodes[PLANT_SIMULATOR.node]
-    observed = tuple(sorted({'goal_pose', '/diagnostics'}.union(
-        *(grants.publish for grants in nodes.values())) - {'/clock'}))
-    nodes['bag_record'] = Grants(subscribe=observed)
-    # A bag may hold poses, goals and commands: on a secured graph they are not replayed.
-    nodes['bag_play'] = Grants(publish=('sim/true_pose', 'controller_status', '/clock'))
-    for sender in dict.fromkeys(goal_senders):
-        if check_node_name(sender) in nodes:
-            raise ValueError(f"goal sender {sender!r} is one of the truck's own nodes")
-        nodes[sender] = Grants(publish=('goal_pose',), subscribe=observed,
-                               call=(f'{controller}/cancel', f'{controller}/accept_pose'))
+    truth = ('sim/true_pose',) if simulator else ()
+    if simulator:
+        # Hardware mode, as bringup and the launch file run it: the truth and the cables.
+        nodes[PLANT_SIMULATOR.node] = Grants(
+            publish=('sim/true_pose', 'sim/true_odom', '/diagnostics'),
+            serve=('~/nav200_connected', '~/plc_connected'))
+    # bag_record's default topics (nodes/bag_record.py), those the graph has.
+    nodes['bag_record'] = Grants(subscribe=(
+        'pose', 'goal_pose', 'drive_command', 'drive_feedback', 'odom', *truth,
+        'controller_status', '/diagnostics'))
+    if simulator:
+        # A bag may hold poses, goals and commands: only what commands nothing is replayed.
+        nodes['bag_play'] = Grants(publish=('sim/true_pose', 'controller_status'))
+    senders = {BRINGUP: Grants(publish=('goal_pose',), subscribe=(
+        'pose', 'drive_command', 'drive_feedback', 'controller_status', *truth)),
+               RVIZ: RVIZ_GRANTS}
+    roles = [(sender, senders.get(sender, Grants(publish=('goal_pose',),
+                                                 subscribe=('controller_status',))))
+             for sender in dict.fromkeys(goal_senders)]
+    if operator is not None:
+        roles.append((operator, Grants(call=(f'{controller}/accept_pose',
+                                             f'{controller}/cancel'))))
+    for name, grants in roles:
+        if check_node_name(name) in nodes:
+            raise ValueError(f"{name!r} is one of the truck's own nodes, or named twice")
+        nodes[name] = grants
     specs = [EnclaveSpec(node, ns, grants) for node, grants in nodes.items()]
     for spec in specs:
         if len(spec.path) > MAX_COMMON_NAME:
@@ -141,13 +184,30 @@ def truck_enclaves(namespace: str = '', goal_senders: Sequence[str] = DEFAULT_GO
     return specs
 
 
+def markdown_table() -> str:
+    """What each enclave may do beyond what every node gets, for the README.
+
+    The enclaves of `sros2_keystore --goal-sender send_goal bringup rviz --operator operator`;
+    '(sim)' marks what a `--real` keystore leaves out.
+    """
+    senders = ('send_goal', BRINGUP, RVIZ)
+    real = {s.node: s.grants for s in truck_enclaves('', senders, False, 'operator')}
+    rows = ['| enclave | publishes | subscribes | serves | calls |', '|---|---|---|---|---|']
+    for spec in truck_enclaves('', senders, True, 'operator'):
+        mine = real.get(spec.node, spec.grants)      # a (sim) row has no (sim) cells
+        cells = [', '.join(f'`{n}`' + ('' if n in getattr(mine, kind) else ' (sim)')
+                           for n in getattr(spec.grants, kind)) or '-'
+                 for kind in ('publish', 'subscribe', 'serve', 'call')]
+        name = f'`<ns>/{spec.node}`' + ('' if spec.node in real else ' (sim)')
+        rows.append(f'| {name} | {" | ".join(cells)} |')
+    return '\n'.join(rows)
+
+
 def _groups(grants: Grants) -> list[tuple[str, tuple[str, ...], tuple[str, ...]]]:
     """(element, ALLOW attributes, sorted names) of a profile, in the policy's order."""
     groups = [
-        ('topics', ('publish',), ('/rosout', '/diagnostics')),
-        ('topics', ('subscribe',), ('/clock',)),
-        ('topics', ('publish', 'subscribe'), ('/parameter_events',)),
-        ('services', ('reply', 'request'), PARAMETER_SERVICES),
+        ('topics', ('publish',), ('/rosout', '/parameter_events')),
+        ('services', ('reply',), PARAMETER_SERVICES),
         ('topics', ('publish',), grants.publish),
         ('topics', ('subscribe',), grants.subscribe),
         ('services', ('reply',), grants.serve),

@@ -30,9 +30,12 @@ from forklift_nav.core.drive_joints import DriveJoints, JointStateRefused
 from forklift_nav.params.params_file import default_params_file
 from forklift_nav.ros.messages import planar_pose, read_drive_command, read_drive_feedback
 from forklift_nav.sim.scenario import Trace
+from forklift_nav.tools.sros2_policy import enclave_path
 
 DRILL_TRUE_POSE_RATE = 50.0   # [Hz] sim/true_odom in a drill: 0.1 s acceleration windows
 RUN_NAME = '%Y_%m_%d-%H_%M_%S'  # a run's log directory, and its bag after 'rosbag2_'
+# The nodes of every graph, simulated or real, in the order they start.
+GRAPH_NODES = ('nav200_driver', 'plc_bridge', 'configuration_controller', 'forklift_visualizer')
 LOG_TAIL = 8                  # lines of a stalled node's log shown on the console
 TRACE_CAPACITY = 4000         # samples kept for the plot: 6.7 min at 10 Hz, then decimated
 
@@ -123,6 +126,7 @@ class Graph:
                                     {} if args.real else simulated)
         ros = ['--ros-args', '--params-file', str(args.params_file or default_params_file()),
                '--params-file', str(run_file)] + (['-r', f'__ns:={ns}'] if ns else [])
+        self.namespace = ns
         self.procs: list[tuple[str, subprocess.Popen]] = []
         self.commands: dict[str, list[str]] = {}
         self.bag: Path | None = None
@@ -130,20 +134,22 @@ class Graph:
             if not args.real:
                 self._start('plant_simulator', ros)
                 self._wait_for_paths([nav200, plc], args.startup_timeout)
-            for node in ('nav200_driver', 'plc_bridge', 'configuration_controller',
-                         'forklift_visualizer'):
+            for node in GRAPH_NODES:
                 self._start(node, ros)
             if args.record is not None:
                 args.record.mkdir(parents=True, exist_ok=True)
                 self.bag = free_path(args.record, f'rosbag2_{name or run_name()}')
                 print(f'bringup: recording to {self.bag}', flush=True)
-                self._start('bag_record', ['-o', str(self.bag)] + (
-                    ['--ros-args', '-r', f'__ns:={ns}'] if ns else []))
+                self._start('bag_record', ['-o', str(self.bag), '--ros-args'] + (
+                    ['-r', f'__ns:={ns}'] if ns else []))
         except BaseException:
             self.stop()          # what did start (a caller holds no Graph to stop)
             raise
 
     def _start(self, name: str, args: list[str], again: bool = False) -> None:
+        """Start a node; every node runs in its own enclave (used where security is on)."""
+        if not again:
+            args = [*args, '--enclave', enclave_path(self.namespace, name)]
         self.commands[name] = args
         log = self.log_path(name).open('a' if again else 'w')
         if again:
@@ -265,7 +271,7 @@ class Observer:
     From `start()` (the goal) on it keeps a `RunTrace`, timed from then.
     """
 
-    def __init__(self, node: Node, ns: str, joints: DriveJoints) -> None:
+    def __init__(self, node: Node, ns: str, joints: DriveJoints, simulated: bool = True) -> None:
         prefix = f'{ns.rstrip("/")}/' if ns else ''
         self.node = node
         self.joints = joints
@@ -281,8 +287,9 @@ class Observer:
         self.t0 = time.monotonic()
         node.create_subscription(PoseStamped, f'{prefix}pose', self._on_pose,
                                  qos_profile_sensor_data)
-        node.create_subscription(PoseStamped, f'{prefix}sim/true_pose', self._on_true,
-                                 qos_profile_sensor_data)
+        if simulated:       # a real truck has no truth to hear, nor a grant for it
+            node.create_subscription(PoseStamped, f'{prefix}sim/true_pose', self._on_true,
+                                     qos_profile_sensor_data)
         node.create_subscription(JointState, f'{prefix}drive_command', self._on_command, 10)
         node.create_subscription(JointState, f'{prefix}drive_feedback', self._on_feedback,
                                  qos_profile_sensor_data)

@@ -26,6 +26,7 @@ from forklift_nav.ros.visualization import (
     transform_message,
 )
 from forklift_nav.ros.visualizer_parameters import VISUALIZER
+from forklift_nav.tools.sros2_policy import truck_enclaves
 
 ROOT = Path(__file__).resolve().parents[2]
 RVIZ = ROOT / 'rviz' / 'forklift_nav.rviz'
@@ -164,9 +165,10 @@ def rviz_topics(config: dict) -> set[tuple[str, str]]:
             for item in manager['Displays'] + manager['Tools'] if 'Topic' in item}
 
 
-RVIZ_TOPICS = {('Pose', '/pose'), ('PoseWithCovariance', '/pose_with_covariance'),
-               ('Path', '/driven_path'), ('MarkerArray', '/markers'), ('Pose', '/goal_pose'),
-               ('SetGoal', '/goal_pose'), ('Odometry', '/odom')}
+# Relative: rviz2 started in a truck's namespace (the launch file's) shows that truck.
+RVIZ_TOPICS = {('Pose', 'pose'), ('PoseWithCovariance', 'pose_with_covariance'),
+               ('Path', 'driven_path'), ('MarkerArray', 'markers'), ('Pose', 'goal_pose'),
+               ('SetGoal', 'goal_pose'), ('Odometry', 'odom')}
 
 
 def test_the_rviz_config_shows_every_output_in_map():
@@ -181,3 +183,15 @@ def test_the_rviz_config_shows_every_output_in_map():
     drawn = markers(FOOTPRINT, 'map', STAMP, Pose2D(0.0, 0.0, 0.0),
                     status(OK, 'forward', (1.0, 1.0, 0.0)))
     assert set(namespaces) == {m.ns for m in drawn.markers}
+
+
+def test_rvizs_enclave_grants_what_the_config_loads():
+    """The displays' topics and the goal tool's; no other tool that publishes."""
+    config = yaml.safe_load(RVIZ.read_text())
+    tools = {t['Class'] for t in config['Visualization Manager']['Tools']}
+    assert tools == {f'rviz_default_plugins/{t}' for t in (
+        'MoveCamera', 'Select', 'FocusCamera', 'Measure', 'SetGoal')}   # no Publish Point etc.
+    (rviz,) = [s for s in truck_enclaves('/truck1', ['rviz']) if s.node == 'rviz']
+    shown = {topic for kind, topic in rviz_topics(config) if kind != 'SetGoal'}
+    assert set(rviz.grants.subscribe) == shown | {'/tf', '/tf_static', '/parameter_events'}
+    assert set(rviz.grants.publish) == {'goal_pose'}

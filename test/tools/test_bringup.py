@@ -76,6 +76,34 @@ def test_a_missing_or_broken_params_file_is_refused(tmp_path, capsys, text, why)
     assert str(path) in err and why in err, err
 
 
+def test_a_keystore_the_graph_cannot_start_under_is_refused(tmp_path, capsys,
+                                                            monkeypatch) -> None:
+    ns = '/sec'              # the last --namespace counts: refusal() gives one first
+    root = tmp_path / 'ks'
+    made = run_tool('-m', 'forklift_nav.tools.sros2_keystore', '--keystore', str(root),
+                    '--namespace', ns)        # its goal sender is send_goal alone
+    assert made.returncode == 0, made.stderr
+    err = refusal(tmp_path, capsys, '--namespace', ns, '--keystore', str(root))
+    assert f'{ns}/bringup: no identity_ca.cert.pem, cert.pem' in err, err
+    assert err.rstrip().endswith(f'see sros2_keystore --keystore {root} --verify'), err
+    assert f'{tmp_path / "x"} is not an SROS2 keystore (it has no enclaves/)' in refusal(
+        tmp_path, capsys, '--keystore', str(tmp_path / 'x'))
+    drill = ROOT / 'config' / 'drills' / 'pause.yaml'
+    assert '--drill runs without DDS security' in refusal(
+        tmp_path, capsys, '--namespace', ns, '--keystore', str(root), '--goal', '0', '0', '0',
+        '--drill', str(drill))
+    monkeypatch.setenv('ROS_SECURITY_ENABLE', 'true')
+    monkeypatch.delenv('ROS_SECURITY_KEYSTORE', raising=False)
+    assert 'without ROS_SECURITY_KEYSTORE' in refusal(tmp_path, capsys)
+    # With bringup among the goal senders, the same keystore (from the environment) will do.
+    again = run_tool('-m', 'forklift_nav.tools.sros2_keystore', '--keystore', str(root),
+                     '--namespace', ns, '--goal-sender', 'send_goal', 'bringup')
+    assert again.returncode == 0, again.stderr
+    monkeypatch.setenv('ROS_SECURITY_KEYSTORE', str(root))
+    args, _, _ = bringup.check_args(['--namespace', ns])
+    assert args.keystore == root
+
+
 def test_the_console_script_refuses_a_nan_goal_at_once(tmp_path) -> None:
     """`bringup --goal nan 0 0` used to start the whole graph and then hang."""
     ns = f'/nan_goal_{tmp_path.name}'

@@ -1,16 +1,18 @@
 """`sros2_keystore`: the keystore sros2 would write, with the truck's policy in it.
 
 Checked without DDS: the layout and symlinks of sros2 0.13, the certificates (each enclave's
-signed by the identity CA), the S/MIME files (verified by `openssl smime` against the
-permissions CA), who may publish what, the schemas and sros2's own XSL (where lxml is
-installed; copies in sros2_data/), a second run, bad input. One test runs the policy on DDS,
+signed by the identity CA), the S/MIME files (the tool's own verification, and `openssl smime`
+against the permissions CA, both refusing a changed file and a foreign CA's), who may publish
+what, the schemas and sros2's own XSL (where lxml is installed; copies in sros2_data/), a second
+run, `--verify`, bad input. That the grants are what the nodes really create is
+test_enclaves.py's, on the running graph. One test runs the policy on DDS,
 where the Fast DDS that rclpy loads has the security plugins (apt builds; the PyPI wheels do
 not): there it is skipped with the reason.
 """
 from __future__ import annotations
 
-import ast
 import copy
+import functools
 import os
 from pathlib import Path
 import shutil
@@ -25,13 +27,21 @@ from cryptography.x509.oid import NameOID
 from process_harness import Processes, run_tool
 import pytest
 
-from forklift_nav.tools.sros2_keystore import enclave_dir, load_cert, load_key, policy_path
+from forklift_nav.tools.sros2_keystore import (
+    enclave_dir,
+    load_cert,
+    load_key,
+    policy_path,
+    verify_keystore,
+)
 from forklift_nav.tools.sros2_policy import truck_enclaves
+from forklift_nav.tools.sros2_smime import SignatureError, verified_content
 
 NS = '/truck1'
-SENDERS = ('send_goal', 'bringup')
+SENDERS = ('send_goal', 'bringup', 'rviz')
+OPERATOR = 'operator'
 NODES = ('configuration_controller', 'nav200_driver', 'plc_bridge', 'forklift_visualizer',
-         'plant_simulator', 'bag_record', 'bag_play', *SENDERS)
+         'plant_simulator', 'bag_record', 'bag_play', *SENDERS, OPERATOR)
 ENCLAVE_FILES = ('cert.pem', 'key.pem', 'governance.p7s', 'identity_ca.cert.pem',
                  'permissions_ca.cert.pem', 'permissions.xml', 'permissions.p7s')
 DATA = Path(__file__).resolve().parent / 'sros2_data'
@@ -63,13 +73,15 @@ def keystore(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFa
     """A keystore made with today's cryptography, and one made with Noble's 41.0.7."""
     root = tmp_path_factory.mktemp(f'sros2_{request.param}') / 'keystore'
     make = make_keystore if request.param == 'today' else make_keystore_on_noble
-    args = ('--namespace', NS, '--goal-sender', *SENDERS)
+    args = ('--namespace', NS, '--goal-sender', *SENDERS, '--operator', OPERATOR)
     out = make(root, *args)
     assert out.returncode == 0, out.stderr
     assert out.stderr == ''
     again = make(root, *args)             # a second run reads what is there, and keeps it
     assert again.returncode == 0 and 'CA kept' in again.stdout, again
     assert ', 0 new' in again.stdout, again.stdout
+    verified = make(root, '--verify')     # the verification on this cryptography too
+    assert verified.returncode == 0 and verified.stderr == '', verified
     return root
 
 
@@ -148,23 +160,73 @@ def smime_verify(signed: Path, ca: Path) -> subprocess.CompletedProcess:
                            '-text'], capture_output=True, timeout=30)
 
 
-@pytest.mark.skipif(shutil.which('openssl') is None, reason='no openssl to verify S/MIME with')
-def test_signed_files_verify_against_the_permissions_ca(keystore, tmp_path):
-    ca = keystore / 'public' / 'permissions_ca.cert.pem'
+def signed_pairs(keystore: Path) -> list[tuple[Path, Path]]:
     pairs = [(keystore / 'enclaves' / 'governance.xml', keystore / 'enclaves' / 'governance.p7s')]
-    pairs += [(f / 'permissions.xml', f / 'permissions.p7s') for f in enclaves(keystore).values()]
-    for unsigned, signed in pairs:
+    return pairs + [(f / 'permissions.xml', f / 'permissions.p7s')
+                    for f in enclaves(keystore).values()]
+
+
+@pytest.fixture(scope='module')
+def foreign(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Another keystore, with a CA of its own."""
+    root = tmp_path_factory.mktemp('foreign') / 'ks'
+    assert make_keystore(root, '--namespace', NS).returncode == 0
+    return root
+
+
+def test_the_tools_verification_takes_its_own_signatures_and_refuses_others(keystore, foreign,
+                                                                           tmp_path):
+    ca = load_cert(keystore / 'public' / 'permissions_ca.cert.pem')
+    for unsigned, signed in signed_pairs(keystore):
+        assert verified_content(signed.read_bytes(), ca) == unsigned.read_bytes()
+    signed = signed_pairs(keystore)[1][1].read_bytes()
+    forged = signed.replace(b'<default>DENY</default>', b'<default>ALLOW</default>')
+    with pytest.raises(SignatureError, match='digest is not that of the content'):
+        verified_content(forged, ca)
+    alien = (enclave_dir(foreign, f'{NS}/plc_bridge') / 'permissions.p7s').read_bytes()
+    with pytest.raises(SignatureError, match="not signed by the keystore's CA"):
+        verified_content(alien, ca)
+    for broken in (signed[:len(signed) // 2], b'not signed', signed.replace(b'MII', b'MIJ')):
+        with pytest.raises(SignatureError):
+            verified_content(broken, ca)
+
+
+@pytest.mark.skipif(shutil.which('openssl') is None, reason='no openssl to verify S/MIME with')
+def test_openssl_agrees_with_the_tools_verification(keystore, foreign, tmp_path):
+    ca = keystore / 'public' / 'permissions_ca.cert.pem'
+    for unsigned, signed in signed_pairs(keystore):
         out = smime_verify(signed, ca)
         assert out.returncode == 0, out.stderr.decode()
         assert out.stdout.replace(b'\r\n', b'\n') == unsigned.read_bytes()
-    # A changed grant no longer verifies, and neither does a foreign CA's signature.
-    signed = pairs[1][1].read_bytes()
     forged = tmp_path / 'forged.p7s'
-    forged.write_bytes(signed.replace(b'<default>DENY</default>', b'<default>ALLOW</default>'))
+    forged.write_bytes(signed_pairs(keystore)[1][1].read_bytes().replace(
+        b'<default>DENY</default>', b'<default>ALLOW</default>'))
     assert smime_verify(forged, ca).returncode != 0
-    other = tmp_path / 'other'
-    assert make_keystore(other).returncode == 0
-    assert smime_verify(pairs[1][1], other / 'public' / 'ca.cert.pem').returncode != 0
+    alien = enclave_dir(foreign, f'{NS}/plc_bridge') / 'permissions.p7s'
+    assert smime_verify(alien, ca).returncode != 0
+
+
+def test_verify_passes_the_keystore_and_names_what_would_not_start(keystore, foreign, tmp_path):
+    assert verify_keystore(keystore, domain=DOMAIN) == []
+    out = make_keystore(keystore, '--verify')
+    assert out.returncode == 0 and 'verified' in out.stdout, out
+    root = tmp_path / 'ks'
+    shutil.copytree(keystore, root, symlinks=True)
+    bridge, sender = enclave_dir(root, f'{NS}/plc_bridge'), enclave_dir(root, f'{NS}/send_goal')
+    shutil.copy(enclave_dir(foreign, f'{NS}/plc_bridge') / 'permissions.p7s', bridge)
+    shutil.copy(enclave_dir(foreign, f'{NS}/send_goal') / 'cert.pem', sender)
+    problems = verify_keystore(root, domain=DOMAIN)
+    assert problems == [
+        f"{NS}/plc_bridge: permissions.p7s: not signed by the keystore's CA",
+        f'{NS}/send_goal: cert.pem is not a current certificate for CN={NS}/send_goal from the '
+        "identity CA, with key.pem's key"], problems
+    assert verify_keystore(root, [f'{NS}/nobody'], DOMAIN)[0].startswith(f'{NS}/nobody: no ')
+    other = str((int(DOMAIN) + 1) % 100)
+    assert f'the grant is not for domain {other}' in verify_keystore(
+        keystore, [f'{NS}/plc_bridge'], other)[-1]
+    out = make_keystore(root, '--verify')
+    assert out.returncode == 1 and 'not verified' in out.stdout
+    assert len(out.stderr.splitlines()) == 2, out.stderr
 
 
 # --- the grants ----------------------------------------------------------------------------------
@@ -182,10 +244,11 @@ def test_drive_command_pose_and_goals_have_only_their_publishers(keystore):
     by_topic = publishers(keystore)
     assert by_topic['rt/truck1/drive_command'] == {f'{NS}/configuration_controller'}
     assert by_topic['rt/truck1/goal_pose'] == {f'{NS}/{s}' for s in SENDERS}
-    assert by_topic['rt/truck1/pose'] == {f'{NS}/nav200_driver', f'{NS}/plant_simulator'}
-    assert by_topic['rt/truck1/drive_feedback'] == {f'{NS}/plc_bridge', f'{NS}/plant_simulator'}
-    for topic in ('rt/rosout', 'rt/diagnostics', 'rt/parameter_events', 'ros_discovery_info'):
+    assert by_topic['rt/truck1/pose'] == {f'{NS}/nav200_driver'}
+    assert by_topic['rt/truck1/drive_feedback'] == {f'{NS}/plc_bridge'}
+    for topic in ('rt/rosout', 'rt/parameter_events', 'ros_discovery_info'):
         assert by_topic[topic] == set(enclaves(keystore))
+    assert 'rt/clock' not in by_topic      # a secured graph runs on the wall clock
     assert not any(topic.startswith('rt/drive') for topic in by_topic)   # no un-namespaced
 
 
@@ -207,63 +270,52 @@ def test_each_grant_is_its_enclaves_and_denies_the_rest(keystore):
         for service in ('get_parameters', 'set_parameters', 'get_type_description'):
             assert f'rr/truck1/{node}/{service}Reply' in rule_topics(grant, 'publish')
             assert f'rq/truck1/{node}/{service}Request' in rule_topics(grant, 'subscribe')
-    controller = permissions(enclaves(keystore)[f'{NS}/configuration_controller'])
-    assert 'rq/truck1/configuration_controller/cancelRequest' in rule_topics(
-        controller.find('permissions/grant'), 'subscribe')
+            assert f'rq/truck1/{node}/{service}Request' not in rule_topics(grant, 'publish')
+    callers = {path for path, folder in enclaves(keystore).items()
+               if any('configuration_controller/' in topic and topic.startswith('rq/')
+                      for topic in rule_topics(permissions(folder).find('permissions/grant'),
+                                               'publish'))}
+    assert callers == {f'{NS}/{OPERATOR}'}       # ~/accept_pose and ~/cancel: the operator's
     sender = permissions(enclaves(keystore)[f'{NS}/send_goal']).find('permissions/grant')
-    assert 'rq/truck1/configuration_controller/cancelRequest' in rule_topics(sender, 'publish')
-    assert 'rt/truck1/controller_status' in rule_topics(sender, 'subscribe')
+    assert rule_topics(sender, 'subscribe') - {'ros_discovery_info'} == {
+        'rt/truck1/controller_status', *(f'rq/truck1/send_goal/{s}Request' for s in (
+            'describe_parameters', 'get_parameter_types', 'get_parameters', 'list_parameters',
+            'set_parameters', 'set_parameters_atomically', 'get_type_description'))}
 
 
-def literal_names(source: str, method: str) -> set[str]:
-    """Names passed as literals (or f'{prefix}name') to `node.<method>(type, name, ...)`."""
-    names = set()
-    for call in ast.walk(ast.parse(source)):
-        if (isinstance(call, ast.Call) and isinstance(call.func, ast.Attribute)
-                and call.func.attr == method and len(call.args) >= 2):
-            arg = call.args[1]
-            if isinstance(arg, ast.JoinedStr) and isinstance(arg.values[-1], ast.Constant):
-                arg = arg.values[-1]
-            if isinstance(arg, ast.Constant) and isinstance(arg.value, str):
-                names.add(arg.value)
-    return names
-
-
-@pytest.mark.parametrize('node, source', [
-    ('configuration_controller', 'nodes/configuration_controller.py'),
-    ('nav200_driver', 'nodes/nav200_driver.py'), ('plc_bridge', 'nodes/plc_bridge.py'),
-    ('plant_simulator', 'nodes/plant_simulator.py'), ('send_goal', 'tools/send_goal.py'),
-    ('bringup', 'tools/truck_graph.py'), ('forklift_visualizer', 'nodes/forklift_visualizer.py'),
-])
-def test_the_policy_grants_every_topic_a_node_creates(node, source):
-    spec = {s.node: s for s in truck_enclaves(NS, SENDERS)}[node]
-    text = (PACKAGE / source).read_text()
-    everyone = {'/rosout', '/diagnostics', '/parameter_events'}
-    for method, granted in (('create_publisher', spec.grants.publish),
-                            ('create_subscription', spec.grants.subscribe),
-                            ('create_service', spec.grants.serve)):
-        assert literal_names(text, method) <= set(granted) | everyone, method
-
-
-@pytest.mark.parametrize('node, source, made', [
-    ('bag_record', 'nodes/bag_record.py', "super().__init__('bag_record')"),
-    ('bag_play', 'nodes/bag_play.py', "rclpy.create_node('bag_play')"),
-    ('send_goal', 'tools/send_goal.py', "rclpy.create_node('send_goal')"),
-    ('bringup', 'tools/bringup.py', "rclpy.create_node('bringup')"),
-])
-def test_the_enclaves_are_named_after_the_nodes(node, source, made):
-    assert made in (PACKAGE / source).read_text()
-    assert node in {s.node for s in truck_enclaves(goal_senders=SENDERS)}
-
-
-def test_real_leaves_the_simulator_out_and_names_are_checked():
-    assert 'plant_simulator' not in {s.node for s in truck_enclaves(simulator=False)}
+def test_real_has_no_simulator_and_no_replay_and_names_are_checked():
+    real = truck_enclaves(goal_senders=SENDERS, simulator=False, operator=OPERATOR)
+    assert {s.node for s in truck_enclaves(goal_senders=SENDERS, operator=OPERATOR)} - {
+        s.node for s in real} == {'plant_simulator', 'bag_play'}
+    for spec in real:
+        names = [n for names in vars(spec.grants).values() for n in names]
+        assert not any(n.startswith('sim/') for n in names), spec
     assert {s.path for s in truck_enclaves('/')} >= {'/configuration_controller', '/send_goal'}
     for bad in ('truck1', '/truck 1', '/1truck', '/a//b'):
         with pytest.raises(ValueError, match='namespace'):
             truck_enclaves(bad)
     with pytest.raises(ValueError, match='own nodes'):
         truck_enclaves(goal_senders=['plc_bridge'])
+    with pytest.raises(ValueError, match='named twice'):
+        truck_enclaves(goal_senders=['send_goal'], operator='send_goal')
+
+
+def test_the_drivers_grant_follows_the_params_file(tmp_path):
+    def driver(root: Path) -> set[str]:
+        folder = enclave_dir(root, f'{NS}/nav200_driver')
+        return rule_topics(permissions(folder).find('permissions/grant'), 'subscribe')
+
+    assert make_keystore(tmp_path / 'off', '--namespace', NS).returncode == 0
+    assert 'rt/truck1/drive_feedback' not in driver(tmp_path / 'off')
+    params = tmp_path / 'params.yaml'
+    params.write_text('/**/nav200_driver:\n  ros__parameters:\n    use_speed_input: true\n')
+    out = make_keystore(tmp_path / 'on', '--namespace', NS, '--params-file', str(params))
+    assert out.returncode == 0, out.stderr
+    assert 'rt/truck1/drive_feedback' in driver(tmp_path / 'on')
+    params.write_text('/**/plant_simulator:\n  ros__parameters:\n    mode: direct\n')
+    out = make_keystore(tmp_path / 'direct', '--params-file', str(params))
+    assert out.returncode == 2 and 'use mode hardware' in out.stderr, out.stderr
+    assert make_keystore(tmp_path / 'real', '--real', '--params-file', str(params)).returncode == 0
 
 
 # --- sros2's schemas and XSL (lxml) --------------------------------------------------------------
@@ -341,6 +393,9 @@ def test_a_second_run_keeps_the_ca_and_the_enclave_keys(tmp_path):
     (['--namespace', '/truck 1'], 'is not a name'),
     (['--goal-sender', 'send-goal'], 'is not a node name'),
     (['--goal-sender', 'plc_bridge'], "truck's own nodes"),
+    (['--operator', 'plc_bridge'], "truck's own nodes"),
+    (['--operator', 'send_goal'], 'named twice'),
+    (['--params-file', '/nonexistent.yaml'], 'nonexistent.yaml'),
     (['--namespace', '/' + 'a' * 60], 'at most 64'),
     (['--days', '0'], 'not a number of days'),
     (['--days', 'ten'], 'not a number of days'),
@@ -423,6 +478,7 @@ except KeyboardInterrupt:
 """
 
 
+@functools.cache
 def fast_dds_security() -> str:
     """'' where the Fast DDS library rclpy loads has the security plugins, else why not."""
     out = subprocess.run([sys.executable, '-c', PROBE], capture_output=True, text=True,
@@ -460,3 +516,19 @@ def test_a_non_controller_enclave_cannot_reach_drive_command(tmp_path, processes
     code = intruder.wait(timeout=30.0)
     assert code == 3 or 'heard nav200_driver' not in listener.output(), intruder.output()
     assert 'heard nav200_driver' not in listener.output()
+
+
+@pytest.mark.dds
+def test_the_truck_graph_starts_and_drives_under_enforce(tmp_path, processes: Processes):
+    """`bringup --keystore`: every node in its enclave, the goal reached, the run recorded."""
+    reason = fast_dds_security()
+    if reason:
+        pytest.skip(reason)
+    root, ns = tmp_path / 'ks', '/enforce'
+    made = make_keystore(root, '--namespace', ns, '--goal-sender', 'bringup')
+    assert made.returncode == 0, made.stderr
+    job = processes.start('bringup', '--namespace', ns, '--keystore', str(root), '--start', '1',
+                          '0', '0', '--goal', '0', '0', '0', '--record', str(tmp_path / 'bags'),
+                          '--log-dir', str(tmp_path / 'logs'))
+    assert job.wait(timeout=120.0) == 0, job.output()
+    assert 'bringup: reached after' in job.output()
