@@ -218,9 +218,13 @@ def test_launched_nodes_open_the_simulators_ports(tmp_path: Path, processes: Pro
     assert f"PLC link on {ports['plc']} " in bridge.output()
     # The ports work: fixes from the simulated NAV200, feedback frames from the simulated PLC.
     ros.spin_until(lambda: poses and feedback, 'a pose and drive feedback', 30.0)
-    enclaves = {(node_ns, node): enclave for node, node_ns, enclave in
-                ros.node.get_node_names_and_namespaces_with_enclaves()}
-    assert {name: enclaves.get((namespace, name)) for name in started} == {
+    # Each node runs in its enclave, as the graph says once it has discovered all three.
+    def enclaves() -> dict[str, str]:
+        return {node: enclave for node, node_ns, enclave in
+                ros.node.get_node_names_and_namespaces_with_enclaves() if node_ns == namespace}
+    found = ros.spin_until(lambda: (e := enclaves()).keys() >= started.keys() and e,
+                           'the three nodes in the graph', 30.0)
+    assert {name: found[name] for name in started} == {
         name: f'{namespace}/{name}' for name in started}
     for process in started.values():
         assert process.stop() == 0, process.output()
