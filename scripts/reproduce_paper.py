@@ -277,8 +277,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         'with exp(-|v|/v_s) and the viscous term (0.5 N s) |v|/r_r inside the sgn bracket: as '
         'printed, with v, neither keeps the friction odd in the speed.',
         '',
-        "- *paper's laws*: Section 3's laws alone (misprints corrected as README lists them; "
-        "in (83)-(84) also v'_1, which belongs to the virtual truck and so enters as "
+        "- *paper's laws*: Section 3's laws alone (misprints corrected as docs/controller.md "
+        "lists them; in (83)-(84) also v'_1, which belongs to the virtual truck and so enters as "
         "k_v1 rho cos(alpha) - v'_1 in real coordinates; alpha' not "
         'saturated, no final approach, no progress watchdog) on a truck with no speed, '
         'acceleration or steering-rate limits, as the paper simulates it.',

@@ -1,4 +1,4 @@
-"""The drive `JointState` convention of `drive_command` and `drive_feedback` (README, topics).
+"""The drive `JointState` convention of `drive_command` and `drive_feedback` (docs/nodes.md).
 
 Two joints, always found by name, never by position in the arrays:
 

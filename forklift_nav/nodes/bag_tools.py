@@ -1,6 +1,6 @@
 """Entry points of `bag_record` and `bag_play`: rosbags is checked before they are imported.
 
-The nodes run without rosbags (README "Running on the truck"); the bag tools need it, and
+The nodes run without rosbags (docs/truck.md); the bag tools need it, and
 where it is missing they say so in one line with exit code 2 instead of an ImportError.
 """
 from __future__ import annotations

@@ -108,7 +108,7 @@ def make_executor() -> Executor:
     The default executor rebuilds its wait set in Python at every wake-up: 1 ms of CPU each
     for the controller, which wakes 45 times a second (poses, drive_feedback at the PLC's
     25 Hz, timers). The EventsExecutor dispatches from C++ and took the controller from 4.0-5.2
-    to 2.1-2.9 % of a core (README, benchmarks).
+    to 2.1-2.9 % of a core (docs/benchmarks.md).
     """
     try:
         from rclpy.experimental import EventsExecutor

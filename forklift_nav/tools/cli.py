@@ -53,7 +53,7 @@ def whole_number(low: int, high: int, what: str) -> Callable[[str], int]:
 def require_rosbags(prog: str) -> None:
     """Exit with code 2 and one line if rosbags, which only the bag tools need, is missing.
 
-    The nodes run without it; on the truck it comes from pip (README "Install").
+    The nodes run without it; on the truck it comes from pip (docs/truck.md).
     """
     try:
         import rosbags  # noqa: F401

@@ -1,6 +1,6 @@
 """The parameter tables of the docs, written from the nodes' schemas.
 
-    python -m forklift_nav.tools.param_docs        # rewrite the tables in README.md and docs/
+    python -m forklift_nav.tools.param_docs        # rewrite the tables in docs/
 
 A table sits between `<!-- parameters: NODE -->` and `<!-- end parameters -->` in a Markdown
 file; everything between the two lines is replaced by `Schema.markdown_table()`. The tests
@@ -23,7 +23,7 @@ from forklift_nav.sim.parameters import PLANT_SIMULATOR
 SCHEMAS: dict[str, Schema] = {s.node: s for s in (CONTROLLER, NAV200_DRIVER, PLC_BRIDGE,
                                                   PLANT_SIMULATOR, VISUALIZER)}
 ROOT = Path(__file__).resolve().parents[2]
-DOCS = ('README.md', 'docs/nav200_driver.md', 'docs/plc_bridge.md')
+DOCS = ('docs/parameters.md', 'docs/nav200_driver.md', 'docs/plc_bridge.md')
 _TABLE = re.compile(r'(<!-- parameters: (\w+) -->\n)(.*?)(<!-- end parameters -->)', re.S)
 
 

@@ -184,22 +184,33 @@ def truck_enclaves(namespace: str = '', goal_senders: Sequence[str] = DEFAULT_GO
     return specs
 
 
-def markdown_table() -> str:
+def markdown_table(width: int = 120) -> str:
     """What each enclave may do beyond what every node gets, for the README.
 
     The enclaves of `sros2_keystore --goal-sender send_goal bringup rviz --operator operator`;
-    '(sim)' marks what a `--real` keystore leaves out.
+    '(sim)' marks what a `--real` keystore leaves out. A row longer than `width` goes on in
+    rows of its own, the enclave's cell left empty.
     """
     senders = ('send_goal', BRINGUP, RVIZ)
     real = {s.node: s.grants for s in truck_enclaves('', senders, False, 'operator')}
-    rows = ['| enclave | publishes | subscribes | serves | calls |', '|---|---|---|---|---|']
+    rows = ['| enclave | may |', '|---|---|']
     for spec in truck_enclaves('', senders, True, 'operator'):
         mine = real.get(spec.node, spec.grants)      # a (sim) row has no (sim) cells
-        cells = [', '.join(f'`{n}`' + ('' if n in getattr(mine, kind) else ' (sim)')
-                           for n in getattr(spec.grants, kind)) or '-'
-                 for kind in ('publish', 'subscribe', 'serve', 'call')]
-        name = f'`<ns>/{spec.node}`' + ('' if spec.node in real else ' (sim)')
-        rows.append(f'| {name} | {" | ".join(cells)} |')
+        words = []
+        for kind in ('publish', 'subscribe', 'serve', 'call'):
+            names = [f'`{n}`' + ('' if n in getattr(mine, kind) else ' (sim)')
+                     for n in getattr(spec.grants, kind)]
+            if names:
+                words += [kind, *[f'{n},' for n in names[:-1]], f'{names[-1]};']
+        words[-1] = words[-1].rstrip(';')
+        cell = f'| `<ns>/{spec.node}`' + ('' if spec.node in real else ' (sim)') + ' |'
+        line = ''
+        for word in words:
+            if line and len(f'{cell} {line} {word} |') > width:
+                rows.append(f'{cell} {line} |')
+                cell, line = '| |', ''
+            line = f'{line} {word}'.strip()
+        rows.append(f'{cell} {line} |')
     return '\n'.join(rows)
 
 

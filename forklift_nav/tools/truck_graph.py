@@ -57,7 +57,7 @@ def write_run_params(path: Path, namespace: str,
     Given after the shipped file, its keys are new ones and come last, so they beat the
     shipped wildcard entries (`/**`, `/**/<node>`): rcl keeps a key where it first appeared
     and rclpy applies the matching keys in that order. A `-p name:=value` goes into `/**` and
-    would lose (README, "Parameter files").
+    would lose (docs/truck.md, params files).
     """
     ns = namespace.rstrip('/')
     path.write_text(yaml.safe_dump({f'{ns}/{node}': {'ros__parameters': values}

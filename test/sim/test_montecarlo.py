@@ -1,4 +1,4 @@
-"""The Monte Carlo of README "Results" under the node's supervisor: no false alarm, no regression.
+"""The Monte Carlo of docs/results.md under the node's supervisor: no false alarm, no regression.
 
 The 200 random start/goal pairs of `scripts/reproduce_paper.py`, each truck behind
 `core.supervisor.Supervisor` with the PLC's feedback every 40 ms and the NAV200's noise and
