@@ -9,7 +9,10 @@ from __future__ import annotations
 from collections.abc import Sequence
 import struct
 
-from forklift_nav.bags.reader import TYPESTORE
+from rosbags.typesys.stores.ros2_jazzy import geometry_msgs__msg__PoseStamped as PoseStamped
+from rosbags.typesys.stores.ros2_jazzy import sensor_msgs__msg__JointState as JointState
+
+from forklift_nav.bags.reader import deserialize
 
 POSE = 'geometry_msgs/msg/PoseStamped'
 
@@ -45,7 +48,7 @@ def _header(data: bytes) -> tuple[int, str, int]:
 def decode_pose(data: bytes) -> tuple[int, str, tuple[float, ...]]:
     """(stamp [ns], frame_id, (x, y, z, qx, qy, qz, qw)) of a serialized PoseStamped."""
     if data[:2] != CDR_LE:
-        msg = TYPESTORE.deserialize_cdr(data, POSE)
+        msg = deserialize(data, POSE, PoseStamped)
         p, q = msg.pose.position, msg.pose.orientation
         stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
         return stamp, msg.header.frame_id, (p.x, p.y, p.z, q.x, q.y, q.z, q.w)
@@ -57,9 +60,9 @@ def decode_joint_state(data: bytes) -> tuple[int, list[str], Sequence[float],
                                              Sequence[float]]:
     """(stamp [ns], names, positions, velocities) of a serialized JointState."""
     if data[:2] != CDR_LE:
-        msg = TYPESTORE.deserialize_cdr(data, JOINT_STATE)
+        msg = deserialize(data, JOINT_STATE, JointState)
         stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
-        return stamp, list(msg.name), msg.position, msg.velocity
+        return stamp, list(msg.name), msg.position.tolist(), msg.velocity.tolist()
     stamp, _frame_id, pos = _header(data)
     pos = _aligned(pos, 4)
     (count,) = _U32.unpack_from(data, pos)

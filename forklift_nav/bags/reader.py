@@ -8,6 +8,7 @@ from __future__ import annotations
 from collections.abc import Iterator, Sequence
 import importlib
 from pathlib import Path
+from typing import TypeVar
 
 from rosbags.interfaces import (
     Connection,
@@ -19,6 +20,8 @@ TYPESTORE = get_typestore(Stores.ROS2_JAZZY)   # Stores.LATEST would be Kilted
 STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
 SUFFIXES = {'.mcap': 'mcap', '.db3': 'sqlite3'}
 
+_Message = TypeVar('_Message')
+
 
 class BagError(Exception):
     """A bag that cannot be used, with a message for the user (one line)."""
@@ -29,6 +32,14 @@ def known_type(msgtype: str) -> bool:
     return msgtype in TYPESTORE.fielddefs
 
 
+def deserialize(data: bytes, msgtype: str, cls: type[_Message]) -> _Message:
+    """`data` (CDR) as a `msgtype` of the type store, whose class for it is `cls`."""
+    msg = TYPESTORE.deserialize_cdr(data, msgtype)
+    if not isinstance(msg, cls):
+        raise TypeError(f'{msgtype} deserialized as {type(msg).__name__}, not {cls.__name__}')
+    return msg
+
+
 def message_class(msgtype: str) -> type:
     """The rclpy message class of 'pkg/msg/Name'.
 
@@ -37,7 +48,8 @@ def message_class(msgtype: str) -> type:
     """
     try:
         package, kind, name = msgtype.split('/')
-        return getattr(importlib.import_module(f'{package}.{kind}'), name)
+        cls: type = getattr(importlib.import_module(f'{package}.{kind}'), name)
+        return cls
     except (ValueError, ImportError, AttributeError):
         raise BagError(f'message type {msgtype} is not installed') from None
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
+import functools
 import os
 from pathlib import Path
 import shutil
@@ -130,13 +131,13 @@ def _read(source: Path, salvage: Callable[[Path], Iterator[Found]]) -> Iterator[
 
 
 def _add_salvaged(writer: Writer, topic: _Salvaged) -> Connection | None:
-    common = {'serialization_format': topic.serialization_format,
-              'offered_qos_profiles': topic.offered}
+    add = functools.partial(writer.add_connection, topic.name, topic.msgtype,
+                            serialization_format=topic.serialization_format,
+                            offered_qos_profiles=topic.offered)
     if topic.msgdef and topic.rihs01:
-        return writer.add_connection(topic.name, topic.msgtype, msgdef=topic.msgdef,
-                                     rihs01=topic.rihs01, **common)
+        return add(msgdef=topic.msgdef, rihs01=topic.rihs01)
     if known_type(topic.msgtype):
-        return writer.add_connection(topic.name, topic.msgtype, typestore=TYPESTORE, **common)
+        return add(typestore=TYPESTORE)
     return None
 
 
@@ -203,7 +204,7 @@ class _Cursor:
         self.body, self.pos = body, 0
 
     def take(self, unpacker: struct.Struct) -> int:
-        (value,) = unpacker.unpack_from(self.body, self.pos)
+        value: int = unpacker.unpack_from(self.body, self.pos)[0]   # _U16, _U32 or _U64
         self.pos += unpacker.size
         return value
 

@@ -19,10 +19,15 @@ import math
 from pathlib import Path
 from typing import Any
 
+from rosbags.rosbag2 import Reader
+from rosbags.typesys.stores.ros2_jazzy import (
+    diagnostic_msgs__msg__DiagnosticStatus as DiagnosticStatus,
+)
 import yaml
 
 from forklift_nav.bags.cdr import decode_joint_state, decode_pose, JOINT_STATE, POSE
-from forklift_nav.bags.reader import BagError, find_topic, open_bag, read_messages, TYPESTORE
+from forklift_nav.bags.reader import BagError, deserialize, find_topic, open_bag, read_messages
+from forklift_nav.core.control_laws import DriveCommand
 from forklift_nav.core.drive_joints import DriveJoints, JointStateRefused
 from forklift_nav.core.geometry import quaternion_to_yaw
 from forklift_nav.core.parameters import CONTROLLER
@@ -160,7 +165,7 @@ class _Replayer:
         r = self.result
         if command is None:
             r.poses_refused += 1
-            command = (NAN, NAN)
+            command = DriveCommand(NAN, NAN)
         report = self.sup.report()
         t = now - self.start
         r.t.append(t)
@@ -206,7 +211,7 @@ class _Replayer:
         self.result.recorded_t.setdefault(stamp, now - self.start)
 
     def on_status(self, data: bytes, now: float) -> None:
-        values = {kv.key: kv.value for kv in TYPESTORE.deserialize_cdr(data, STATUS).values}
+        values = {kv.key: kv.value for kv in deserialize(data, STATUS, DiagnosticStatus).values}
         mode = values.get('mode', '')
         if (self.goal is not None and self.goal.recorded_reached_at is None
                 and mode == 'reached' and self.recorded_mode != 'reached'):
@@ -214,7 +219,7 @@ class _Replayer:
         self.recorded_mode = mode
 
 
-def _namespace(reader: Any, namespace: str | None) -> str:
+def _namespace(reader: Reader, namespace: str | None) -> str:
     if namespace is not None:
         return '/' + namespace.strip('/') if namespace.strip('/') else ''
     candidates = sorted(c.topic[:-len('/pose')] for c in reader.connections
@@ -246,12 +251,13 @@ def replay(bag: Path | str, params: Mapping[str, Any] | None = None,
         result = ReplayResult(str(bag), ns or '/', dict(changed_params or {}),
                               float(params['truck.wheel_radius']))
         replayer = _Replayer(params, result, reader.start_time)
-        handlers = {topics['pose'].id: replayer.on_pose}
+        handlers = {pose.id: replayer.on_pose}
         for key, handler in (('goal', replayer.on_goal), ('command', replayer.on_command),
                              ('feedback', replayer.on_feedback),
                              ('status', replayer.on_status)):
-            if topics[key] is not None:
-                handlers[topics[key].id] = handler
+            topic = topics[key]
+            if topic is not None:
+                handlers[topic.id] = handler
         connections = [c for c in topics.values() if c is not None]
         for conn, stamp, data in read_messages(reader, connections):
             now = stamp * 1e-9

@@ -26,6 +26,8 @@ from rosbags.interfaces import (
     Qos,
 )
 from rosbags.rosbag2 import Writer
+from rosbags.rosbag2.storage_mcap import McapWriter
+from rosbags.rosbag2.storage_sqlite3 import Sqlite3Writer
 
 from forklift_nav.bags.reader import BagError, first_line, known_type, STORAGES, TYPESTORE
 
@@ -70,7 +72,7 @@ class BagWriter:
         self.storage = storage
         self._writer = Writer(self.path, version=9, storage_plugin=STORAGES[storage])
         self._flush_period = flush_period
-        self._queue: queue.SimpleQueue = queue.SimpleQueue()
+        self._queue: queue.SimpleQueue[object] = queue.SimpleQueue()   # _Topic, tuple, _STOP
         self._topics: list[str] = []
         self._connections: list[Connection] = []
         self.stats = WriterStats()
@@ -118,10 +120,11 @@ class BagWriter:
             self._writer.open()
         except OSError as exc:
             raise BagError(f'cannot create {self.path}: {exc.strerror or exc}') from None
-        if self.storage == 'sqlite3':
+        storage = self._storage()
+        if isinstance(storage, Sqlite3Writer):
             # WAL: the database file only changes at checkpoints, so a killed writer leaves
             # it consistent; NORMAL: no fsync per commit (a process kill loses no commit).
-            conn = self._writer.storage.conn
+            conn = storage.conn
             conn.execute('PRAGMA journal_mode=WAL')
             conn.execute('PRAGMA synchronous=NORMAL')
 
@@ -174,13 +177,20 @@ class BagWriter:
 
     def _flush(self) -> None:
         """Put everything written so far on disk, in a form `recover` can read back."""
-        storage = self._writer.storage
-        if self.storage == 'sqlite3':
+        storage = self._storage()
+        if isinstance(storage, Sqlite3Writer):
             storage.conn.commit()
         else:
             if storage.chunk.msgs:            # a chunk only when it holds messages
                 storage.close_chunk()
             storage.bio.flush()
+
+    def _storage(self) -> Sqlite3Writer | McapWriter:
+        """The open writer's storage: one of the two that `STORAGES` offers."""
+        storage = self._writer.storage
+        if not isinstance(storage, Sqlite3Writer | McapWriter):
+            raise BagError(f'{self.path} has no open {self.storage} storage')
+        return storage
 
     def _plain_journal(self) -> None:
         # A closed bag is one plain .db3 file again: rosbags reads it `immutable`, so it

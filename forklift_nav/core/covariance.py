@@ -8,9 +8,16 @@ from __future__ import annotations
 
 import math
 
-__all__ = ['Cov', 'along_across', 'inverse', 'kalman_update', 'mahalanobis']
+__all__ = ['Cov', 'add', 'along_across', 'inverse', 'kalman_update', 'mahalanobis']
 
 Cov = tuple[float, float, float, float, float, float]
+
+
+def add(p: Cov, q: Cov) -> Cov:
+    """P + Q: the covariance of the sum of two independent errors."""
+    pxx, pxy, pxt, pyy, pyt, ptt = p
+    qxx, qxy, qxt, qyy, qyt, qtt = q
+    return pxx + qxx, pxy + qxy, pxt + qxt, pyy + qyy, pyt + qyt, ptt + qtt
 
 
 def along_across(cov: Cov, heading: float) -> tuple[float, float]:

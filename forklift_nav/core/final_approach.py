@@ -16,10 +16,11 @@ from __future__ import annotations
 import math
 
 from forklift_nav.core.control_laws import DriveCommand, turn_in_place
+from forklift_nav.core.controller_config import ControllerConfig
 from forklift_nav.core.geometry import Pose2D, relative, wrap_angle
 from forklift_nav.core.modes import Mode
 from forklift_nav.core.navigation import FORWARD, navigation_variables, NavigationVariables
-from forklift_nav.core.pose_estimate import DRIFT_PER_METRE, Z_XY
+from forklift_nav.core.pose_estimate import DRIFT_PER_METRE, PoseEstimate, Z_XY
 
 # The final approach drives straight to the goal point when it is within ON_AXIS of the
 # tolerance from the truck's axis, else first turns in place to face it, until the drive would
@@ -46,6 +47,35 @@ STEER_SETTLE = 1
 
 class FinalApproach:
     """The final approach's steps, on the state of the `ConfigurationController` they serve."""
+
+    # The host's state these steps read; ConfigurationController.__init__ makes it.
+    config: ControllerConfig
+    goal: Pose2D | None
+    mode: Mode
+    command: DriveCommand
+    _estimate: PoseEstimate
+    _forced: bool
+    _direction_pending: bool
+    _stand_fixes: int
+    _fixes_here: int
+    _steered: int
+    _target: float
+    _approach_direction: int
+    _along_goal: bool
+
+    @property
+    def _goal(self) -> Pose2D:
+        """The goal docked on: `step` runs the final approach only while one is set."""
+        if self.goal is None:
+            raise RuntimeError('final approach without a goal')
+        return self.goal
+
+    @property
+    def _estimated_pose(self) -> Pose2D:
+        """The estimate's pose, for the steps that run only once a stand has fused a fix."""
+        if self._estimate.pose is None:
+            raise RuntimeError('final approach step without a pose estimate')
+        return self._estimate.pose
 
     def _hold(self) -> None:
         """Stop and measure anew: the laws' drive ended, or a truck far off came back."""
@@ -93,7 +123,7 @@ class FinalApproach:
         if self._straight_on():
             ready = 0.0
         else:
-            lean = delta if delta != 0.0 else -wrap_angle(self.goal.theta
+            lean = delta if delta != 0.0 else -wrap_angle(self._goal.theta
                                                           - self._estimate.pose.theta)
             ready = math.copysign(0.5 * math.pi, lean)
         if ready != delta:
@@ -102,7 +132,7 @@ class FinalApproach:
 
     def _straight_on(self) -> bool:
         """Whether the goal point lies on the estimate's axis, a drive away."""
-        local = relative(self._estimate.pose, Pose2D(self.goal.x, self.goal.y, 0.0))
+        local = relative(self._estimated_pose, Pose2D(self._goal.x, self._goal.y, 0.0))
         return (abs(local.y) <= ON_AXIS * self.config.xy_tolerance
                 and abs(local.x) > self.config.xy_tolerance)
 
@@ -122,7 +152,7 @@ class FinalApproach:
         if estimate.pose is None or not self._looks():
             return
         held, last_call = estimate.pose, self._stand_fixes >= cfg.max_fixes
-        nav = navigation_variables(held, self.goal)
+        nav = navigation_variables(held, self._goal)
         if not self._forced and nav.rho > 1.5 * max(cfg.final_radius,
                                                       cfg.xy_tolerance):     # Remark 4
             self._direction_pending = True
@@ -133,7 +163,7 @@ class FinalApproach:
         if not inside and (last_call or nav.rho * (1.0 - Z_XY * DRIFT_PER_METRE) > 2.0 * bound):
             self._move(held, nav)
             return
-        heading_error = abs(wrap_angle(self.goal.theta - held.theta))
+        heading_error = abs(wrap_angle(self._goal.theta - held.theta))
         bound = estimate.bound_theta
         if heading_error + bound <= cfg.yaw_tolerance:
             if inside and self.mode is Mode.SETTLING:
@@ -141,7 +171,7 @@ class FinalApproach:
             elif inside:
                 self._stand(Mode.SETTLING)
         elif last_call or heading_error > 2.0 * bound:
-            self._turn_to(self.goal.theta, Mode.TURNING)
+            self._turn_to(self._goal.theta, Mode.TURNING)
 
     def _looks(self) -> bool:
         """Whether a stand decides now: first look, each doubling of the fixes, last call.
@@ -168,11 +198,11 @@ class FinalApproach:
         one. Otherwise the turn goes on to face the goal point.
         """
         cfg = self.config
-        local = relative(self.goal, held)          # the truck in the goal's frame
+        local = relative(self._goal, held)         # the truck in the goal's frame
         self._along_goal = abs(local.y) <= AXIS_SHARE * cfg.xy_tolerance   # confirmed later
         if self._along_goal:
             self._approach_direction = FORWARD if local.x < 0.0 else -FORWARD
-            self._turn_to(self.goal.theta, Mode.ALIGNING)
+            self._turn_to(self._goal.theta, Mode.ALIGNING)
             return
         across = nav.rho * math.sin(nav.alpha)     # goal in the body frame of the estimate
         self._approach_direction = -FORWARD if abs(nav.alpha) > 0.5 * math.pi else FORWARD
@@ -183,18 +213,19 @@ class FinalApproach:
 
     def _inside_along_goal(self) -> bool:
         """Whether a drive along the goal's axis ends within AXIS_SHARE of the tolerance."""
-        lateral = relative(self.goal, self._estimate.pose).y
+        lateral = relative(self._goal, self._estimated_pose).y
         return abs(lateral) + self._estimate.bound_xy <= AXIS_SHARE * self.config.xy_tolerance
 
     def _facing(self) -> float:
         """The heading that faces the goal point from the estimate (backs onto it backward)."""
-        held = self._estimate.pose
-        bearing = math.atan2(self.goal.y - held.y, self.goal.x - held.x)
+        held = self._estimated_pose
+        bearing = math.atan2(self._goal.y - held.y, self._goal.x - held.x)
         return wrap_angle(bearing + (math.pi if self._approach_direction != FORWARD else 0.0))
 
     def _facing_tolerance(self) -> float:
         """[rad] a heading off the goal point by this passes it within AIM of the tolerance."""
-        rho = math.hypot(self.goal.x - self._estimate.pose.x, self.goal.y - self._estimate.pose.y)
+        held = self._estimated_pose
+        rho = math.hypot(self._goal.x - held.x, self._goal.y - held.y)
         return min(FACING, AIM * self.config.xy_tolerance / max(rho, 1e-6))
 
     def _turn(self) -> DriveCommand:
@@ -207,7 +238,7 @@ class FinalApproach:
         final = self.mode is Mode.TURNING or self._along_goal     # to the goal heading
         if not final:
             self._target = self._facing()
-        error = wrap_angle(self._target - self._estimate.pose.theta)
+        error = wrap_angle(self._target - self._estimated_pose.theta)
         done = 0.25 * cfg.yaw_tolerance if final else self._facing_tolerance()
         if abs(error) <= done:
             if self.mode is Mode.TURNING:
@@ -255,7 +286,7 @@ class FinalApproach:
     def _approach(self) -> DriveCommand:
         """Drive straight to abeam the goal point, closed loop on the carried estimate."""
         cfg = self.config
-        remaining = relative(self._estimate.pose, Pose2D(self.goal.x, self.goal.y, 0.0)).x
+        remaining = relative(self._estimated_pose, Pose2D(self._goal.x, self._goal.y, 0.0)).x
         if abs(remaining) < DONE or remaining * self._approach_direction <= 0.0:
             self._stand(Mode.HOLDING)
             return DriveCommand(0.0, self.command.delta)

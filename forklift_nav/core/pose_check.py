@@ -43,7 +43,7 @@ from dataclasses import dataclass
 import math
 from typing import Any, NamedTuple
 
-from forklift_nav.core.covariance import along_across, Cov, kalman_update, mahalanobis
+from forklift_nav.core.covariance import add, along_across, Cov, kalman_update, mahalanobis
 from forklift_nav.core.geometry import compose, Pose2D, relative, wrap_angle
 from forklift_nav.core.odometry import OdometrySample
 
@@ -144,7 +144,7 @@ class _Pending(NamedTuple):
 
     fix: Pose2D
     stamp_ns: int
-    odometry: OdometrySample | None
+    odometry: OdometrySample
     predicted: Pose2D
     cov: Cov               # of the prediction
     noise: Cov             # of the fix (its noise and timing)
@@ -185,7 +185,7 @@ class PoseCheck:
         if not self._pending:
             return (math.nan, math.nan, math.nan)
         item = self._pending[-1]
-        total = tuple(p + r for p, r in zip(item.cov, item.noise, strict=True))
+        total = add(item.cov, item.noise)
         var_along, var_across = along_across(total, item.predicted.theta)
         return math.sqrt(var_along), math.sqrt(var_across), math.sqrt(total[5])
 
@@ -245,8 +245,11 @@ class PoseCheck:
         r, n = self._recovery, self._recovery[9]
         if n == 0.0 or not self._pending:
             return False
-        mean = tuple(r[k] / n - d for k, d in enumerate(self._suspect))
-        cov = tuple(p + q / (n * n) for p, q in zip(self._pending[-1].cov, r[3:9], strict=True))
+        sx, sy, st = self._suspect
+        mean = (r[0] / n - sx, r[1] / n - sy, r[2] / n - st)
+        m = n * n
+        cov = add(self._pending[-1].cov, (r[3] / m, r[4] / m, r[5] / m, r[6] / m, r[7] / m,
+                                          r[8] / m))
         return mahalanobis(mean, cov) > WINDOW_LIMIT
 
     # --- timing and repeats -----------------------------------------------------------
@@ -387,7 +390,7 @@ class PoseCheck:
             self.estimate, self._cov, self._odometry = item.predicted, item.cov, item.odometry
             return ''
         innovation = _innovation(item)
-        s = tuple(p + r for p, r in zip(item.cov, item.noise, strict=True))
+        s = add(item.cov, item.noise)
         fault = self._cusum_test(innovation, s, item.predicted.theta)
         if fault:
             self._failed = innovation
@@ -404,7 +407,6 @@ class PoseCheck:
         base, cov, odometry = self.estimate, self._cov, self._odometry
         assert base is not None and odometry is not None
         for i, item in enumerate(self._pending):
-            assert item.odometry is not None
             base, cov = self._predict(base, cov, odometry, item.odometry)
             self._pending[i] = item._replace(predicted=base, cov=cov)
             odometry = item.odometry

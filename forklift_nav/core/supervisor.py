@@ -28,7 +28,8 @@ import math
 from typing import Any
 
 from forklift_nav.core.control_laws import DriveCommand
-from forklift_nav.core.controller import ConfigurationController, ControllerConfig, Mode
+from forklift_nav.core.controller import ConfigurationController, Mode
+from forklift_nav.core.controller_config import ControllerConfig
 from forklift_nav.core.drive_joints import DriveState
 from forklift_nav.core.geometry import is_planar_unit_quaternion, Pose2D, quaternion_to_yaw
 from forklift_nav.core.odometry import OdometrySample, WheelOdometry
@@ -66,8 +67,9 @@ class SupervisorConfig:
     @classmethod
     def from_params(cls, params: Mapping[str, Any]) -> SupervisorConfig:
         """From flat parameters, as `core.parameters.CONTROLLER` gives them."""
-        bounds = tuple(float(params[f'workspace.{k}']) for k in
-                       ('x_min', 'x_max', 'y_min', 'y_max'))
+        x_min, x_max, y_min, y_max = (float(params[f'workspace.{k}']) for k in
+                                      ('x_min', 'x_max', 'y_min', 'y_max'))
+        bounds = (x_min, x_max, y_min, y_max)
         config = cls(frame_id=str(params['frame_id']),
                      pose_timeout=float(params['pose_timeout']),
                      feedback_timeout=float(params['feedback_timeout']),
@@ -255,7 +257,7 @@ class Supervisor:
         status = self.controller.step(pose, dt, None if known is None else known.pose)
         self._last_command_time = now
         if status.nav is not None:
-            self._nav = tuple(status.nav)
+            self._nav = status.nav      # NavigationVariables: an immutable tuple of the four
         return status.command
 
     def on_stall(self, gap: float) -> None:
@@ -353,8 +355,8 @@ class Supervisor:
         """One command of the controlled stop, over the time since the last command."""
         dt = None if self._last_command_time is None else now - self._last_command_time
         self._last_command_time = now
-        fresh = self.measured is not None and STALE_FEEDBACK not in self.faults
-        return self.controller.fault(dt, self.measured.v if fresh else None)
+        fresh = None if STALE_FEEDBACK in self.faults else self.measured
+        return self.controller.fault(dt, None if fresh is None else fresh.v)
 
     # --- status ------------------------------------------------------------------------
 

@@ -169,7 +169,7 @@ class Nav200Emulator:
         """False while unplugged."""
         return self._device.is_present
 
-    def start(self) -> Nav200Emulator:
+    def start(self) -> Self:
         """Start serving in a background thread."""
         if self._stop.is_set():
             raise RuntimeError('a stopped emulator cannot be restarted')
@@ -408,12 +408,12 @@ class Nav200Emulator:
         if kind == 'drop':
             self._note(f'-> {reply.code} dropped')
             return None
-        if kind == 'error' and request is not None:
+        if fault is not None and fault.kind == 'error' and request is not None:
             reply = self._error(request, fault.code)
         raw = bytearray(reply.encode())
         if kind == 'bad_bcc':
             raw[4 if len(raw) > nav200.MIN_LENGTH else -1] ^= 0x55
-        if kind == 'slow':
+        if fault is not None and fault.kind == 'slow':
             self._stop.wait(fault.delay)
         if kind == 'garbage':
             garbage = self._garbage()

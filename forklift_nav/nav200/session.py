@@ -58,6 +58,13 @@ class _Reply(NamedTuple):
     telegram: Telegram | None = None
     stamp: object = None
 
+    @property
+    def frame(self) -> Telegram:
+        """The telegram of an 'ok' or 'error' reply, the kinds that carry one."""
+        if self.telegram is None:
+            raise ValueError(f'a {self.kind!r} reply carries no telegram')
+        return self.telegram
+
 
 def drive_to_body_velocity(v: float, steering: float,
                            wheelbase: float) -> tuple[float, float, float]:
@@ -245,10 +252,10 @@ class Nav200Session:
         parts = []
         reply = self._transact(nav200.version_number(), config.setup_timeout)
         if reply.kind == 'ok':
-            parts.append('.'.join(map(str, nav200.decode_version_number(reply.telegram))))
+            parts.append('.'.join(map(str, nav200.decode_version_number(reply.frame))))
         reply = self._transact(nav200.version_string(), config.setup_timeout)
         if reply.kind == 'ok':
-            parts.append(nav200.decode_version_string(reply.telegram).strip())
+            parts.append(nav200.decode_version_string(reply.frame).strip())
         return ' '.join(parts) or 'unknown'
 
     def _expect(self, request: Telegram, config: DriverConfig) -> bool:
@@ -279,7 +286,7 @@ class Nav200Session:
         self._consecutive_failures = self._poll_failures = 0
         for kind in ('timeout', 'bcc', 'parity', 'device_error', 'internal'):
             self._faults.clear(kind)
-        position = nav200.decode_position(reply.telegram)
+        position = nav200.decode_position(reply.frame)
         self._last_position = position
         if not position.is_valid:
             self._invalid_fixes += 1
@@ -328,6 +335,7 @@ class Nav200Session:
         body = self._feedback
         if body is None or self._clock() - body.received > config.feedback_timeout:
             return nav200.get_position()
+        omega: float | None      # None: the Pv telegram sends no turn rate
         vx, vy, omega = nav200.scanner_velocity(body.vx, body.vy, body.omega, config.mount)
         try:
             if config.speed_telegram == 'Pv':
@@ -410,7 +418,7 @@ class Nav200Session:
             self._faults.record('timeout', f'no reply to {request.code} within '
                                            f'{timeout:g} s')
         elif reply.kind == 'error':
-            error = nav200.decode_error(reply.telegram)
+            error = nav200.decode_error(reply.frame)
             self._last_device_error = error.describe()
             self._faults.record('device_error', self._last_device_error)
         # 'bcc' was recorded per frame, 'parity' in `_transact` and 'port' by the link.

@@ -27,7 +27,7 @@ class ProtocolError(ValueError):
     """A telegram or value that does not fit the NAV200 protocol."""
 
 
-def bcc(data: bytes) -> int:
+def bcc(data: bytes | bytearray) -> int:
     """The block check character: XOR of all bytes given."""
     value = 0
     for byte in data:

@@ -44,7 +44,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from forklift_nav.core.control_laws import DriveCommand
-from forklift_nav.core.controller import ControllerConfig
+from forklift_nav.core.controller_config import ControllerConfig
 from forklift_nav.core.drive_joints import DriveJoints, JointStateRefused
 from forklift_nav.core.health import ERROR, HealthReport, OK, WARN
 from forklift_nav.core.parameters import CONTROLLER

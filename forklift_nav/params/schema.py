@@ -41,7 +41,7 @@ class Param:
         self.check(self.default)
 
     @property
-    def kind(self) -> type:
+    def kind(self) -> type[Value]:
         """bool, int, float or str."""
         return type(self.default)
 
@@ -53,12 +53,12 @@ class Param:
         if type(value) is not kind:
             raise ParamError(f'parameter {self.name} must be a {kind.__name__}, '
                              f'not {value!r}')
-        if kind is float and not math.isfinite(value):
+        if isinstance(value, float) and not math.isfinite(value):     # kind is float
             raise ParamError(f'parameter {self.name} must be finite, not {value}')
-        if ((self.low is not None and value < self.low)
-                or (self.high is not None and value > self.high)):
+        if not isinstance(value, str) and ((self.low is not None and value < self.low)
+                                           or (self.high is not None and value > self.high)):
             raise ParamError(f'parameter {self.name} = {value} is outside '
-                             f'[{self.low:g}, {self.high:g}]{self._unit()}')
+                             f'{self.constraint()}{self._unit()}')
         if self.choices and value not in self.choices:
             raise ParamError(f'parameter {self.name} must be one of '
                              f'{", ".join(self.choices)}, not {value!r}')
@@ -71,9 +71,9 @@ class Param:
         """The range or the choices, as the docs and the ROS descriptor show them."""
         if self.choices:
             return 'one of ' + ', '.join(self.choices)
-        if self.low is not None and self.high is not None:
-            return f'[{self.low:g}, {self.high:g}]'
-        return ''
+        low = '-inf' if self.low is None else f'{self.low:g}'
+        high = 'inf' if self.high is None else f'{self.high:g}'
+        return '' if self.low is None and self.high is None else f'[{low}, {high}]'
 
 
 class Schema:

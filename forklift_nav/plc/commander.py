@@ -172,7 +172,7 @@ class PcCommander:
             return slew(stop_start(sent, self._measured), 0.0, self.fault_deceleration * dt)
         if not following:
             return 0.0                                  # stale: zero speed (PC-2)
-        if now - self._t_set > LATE * self.timeout:     # late: brake, ramp back when it comes
+        if self.age(now) > LATE * self.timeout:         # late: brake, ramp back when it comes
             self.ramping = True
             return slew(stop_start(sent, self._measured), 0.0, self.fault_deceleration * dt)
         if self._rearm:                                 # PC-9: start where the wheel is

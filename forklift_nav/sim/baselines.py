@@ -21,9 +21,11 @@ from dataclasses import dataclass
 import math
 
 from forklift_nav.core.control_laws import DriveCommand, from_virtual_inputs, turn_in_place
-from forklift_nav.core.controller import ControllerConfig, ControllerStatus, Mode
+from forklift_nav.core.controller import ControllerStatus, Mode
+from forklift_nav.core.controller_config import ControllerConfig
 from forklift_nav.core.geometry import Pose2D
 from forklift_nav.core.limits import limit_command
+from forklift_nav.core.modes import INACTIVE
 from forklift_nav.core.navigation import (
     FORWARD,
     goal_region,
@@ -82,7 +84,8 @@ class _UnicycleBaseline:
         The peers' laws use no odometry: `odometry` is taken and left alone.
         """
         del odometry
-        if self.goal is None or self.mode in (Mode.IDLE, Mode.REACHED):
+        # INACTIVE as the controller's: a peer has no fault stop, so IDLE or REACHED here.
+        if self.goal is None or self.mode in INACTIVE:
             self.command = DriveCommand(0.0, self.command.delta)
             return ControllerStatus(self.mode, self.command, None, self.direction)
         nav = navigation_variables(pose, self.goal)

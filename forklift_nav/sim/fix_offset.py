@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from forklift_nav.core.modes import Mode
 from forklift_nav.sim.plant import Truck
@@ -36,8 +37,8 @@ class FixOffset:
     dtheta: float = 0.0
     at: float | str = 0.0             # [s] or STANDING
     ramp: float = 0.0                 # [s] to grow to the full offset (0: a jump)
-    onset: np.ndarray = field(init=False)
-    _map: np.ndarray = field(init=False)
+    onset: npt.NDArray[np.float64] = field(init=False)
+    _map: npt.NDArray[np.float64] = field(init=False)
 
     def __post_init__(self) -> None:
         self.onset = np.full(self.n, np.nan)
@@ -59,7 +60,7 @@ class FixOffset:
                                    s * self.along + c * self.across, self.dtheta)
         return self._map[:, active] * self.share(t - self.onset[active])
 
-    def share(self, since: np.ndarray) -> np.ndarray:
+    def share(self, since: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
         """How much of the offset is in, `since` [s] after the onset (0 before it)."""
         since = np.nan_to_num(since, nan=-1.0)
         if self.ramp <= 0.0:

@@ -21,6 +21,7 @@ import time
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from forklift_nav.core.controller import Mode
 from forklift_nav.core.geometry import Pose2D, yaw_to_quaternion
@@ -57,7 +58,7 @@ class BatchResult:
     final_yaw_error: np.ndarray
     reached: np.ndarray                   # the controller reports reached at the end
     time_to_reached: np.ndarray           # NaN where the controller never reported it
-    time_to_within_tolerance: np.ndarray  # NaN where the true pose ends outside
+    time_to_within_tolerance: npt.NDArray[np.float64]   # NaN where the true pose ends outside
     path_length: np.ndarray
     direction_switches: np.ndarray
     faults: np.ndarray                    # faults the supervisor raised (0 when not supervised)
@@ -65,7 +66,7 @@ class BatchResult:
     first_fault: list[str]                # what it said ('' for none)
 
     @property
-    def within_tolerance(self) -> np.ndarray:
+    def within_tolerance(self) -> npt.NDArray[np.bool_]:
         """True where the final true pose is within the controllers' tolerance."""
         return ~np.isnan(self.time_to_within_tolerance)
 
@@ -128,8 +129,11 @@ def run_batch(cases: Sequence[Case], *, law: str = 'robust', duration: float = 6
         for j, i in enumerate(active.tolist()):
             controller = controllers[i]
             if supervised:
-                v_d[i], delta_d[i] = supervisors[i].on_pose(
+                command = supervisors[i].on_pose(
                     'map', xs[j], ys[j], yaw_to_quaternion(thetas[j]), t_k, round(t_k * 1e9))
+                if command is None:      # a simulated fix is finite, planar and in `map`
+                    raise RuntimeError(f'the supervisor of truck {i} refused its fix at {t_k} s')
+                v_d[i], delta_d[i] = command
                 if supervisors[i].faults and math.isnan(fault_at[i]):
                     fault_at[i], fault_text[i] = t_k, supervisors[i].fault
             elif controller.mode is not Mode.REACHED:   # a reached goal holds its command

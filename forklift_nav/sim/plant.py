@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from forklift_nav.core.drive_joints import DriveState
 from forklift_nav.sim.parameters import NOISE_MODELS, PLANT_SIMULATOR
@@ -60,7 +61,7 @@ class _ArrayMath:
     where = staticmethod(np.where)       # a plain function: it would bind as a method
 
     @staticmethod
-    def clip(x: np.ndarray, lo: float, hi: float) -> np.ndarray:
+    def clip(x: npt.NDArray[np.float64], lo: float, hi: float) -> npt.NDArray[np.float64]:
         return np.minimum(np.maximum(x, lo), hi)
 
 
@@ -167,7 +168,7 @@ class Actuators:
     def __init__(self, params: PlantParams, n: int | None = None) -> None:
         self.p = params
         self.xp: Any = SCALAR if n is None else ARRAY
-        zero = 0.0 if n is None else np.zeros(n)
+        zero: Any = 0.0 if n is None else np.zeros(n)     # floats, or arrays for a batch
         self.v = zero
         self.delta = zero
         self.delta_rate = zero
@@ -183,7 +184,9 @@ class Actuators:
 
     def drive_state(self, i: int | None = None) -> DriveState:
         """What the PLC reports of the wheel (of truck `i` of a batch): `drive_feedback`."""
-        at = (lambda x: float(x)) if i is None else (lambda x: float(x[i]))
+        def at(x: Any) -> float:
+            return float(x) if i is None else float(x[i])
+
         return DriveState(at(self.v), at(self.delta), at(self.delta_rate), at(self.wheel_angle))
 
     def step(self, v_d: Any, delta_d: Any) -> tuple[Any, Any]:
@@ -325,7 +328,7 @@ class Truck:
         self.body = Body(params, as_state(x), as_state(y), as_state(theta), slip)
         # The wheel odometry: O_b dead-reckoned from the encoders, without the slip they cannot
         # see, from the origin of its `odom` frame (`read_odometry`).
-        origin = (lambda: np.zeros(n)) if batch else float
+        origin = (lambda: np.zeros(n)) if n is not None else float
         self.odometry = Body(params, origin(), origin(), origin(), slip=False)
         self._encoders = (self.actuators.wheel_angle, self.actuators.delta)
         # Built (and the model checked) even without noise: a bad name fails alike either way.
@@ -350,7 +353,8 @@ class Truck:
                             (self.odometry, ('x', 'y', 'theta'))):
             for name in names:
                 setattr(part, name, getattr(part, name)[keep])
-        self._encoders = tuple(a[keep] for a in self._encoders)
+        wheel_angle, delta = self._encoders
+        self._encoders = (wheel_angle[keep], delta[keep])
         self.pose_noise.select(keep)
         self.n = int(np.count_nonzero(keep))
 

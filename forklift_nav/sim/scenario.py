@@ -23,7 +23,8 @@ import math
 from pathlib import Path
 from typing import Any
 
-from forklift_nav.core.controller import ConfigurationController, ControllerConfig, Mode
+from forklift_nav.core.controller import ConfigurationController, Mode
+from forklift_nav.core.controller_config import ControllerConfig
 from forklift_nav.core.geometry import Pose2D, wrap_angle
 from forklift_nav.core.parameters import CONTROLLER
 from forklift_nav.sim.baselines import BASELINE_LAWS
@@ -131,7 +132,9 @@ def run_scenario(start: Sequence[float], goal: Sequence[float], *, duration: flo
     controller = make_controller(law, params_file, **overrides)
     cfg = controller.config
     period, rate = cfg.gains.period, plant.inner_rate
-    truck = Truck(plant, tuple(float(a) for a in start), slip=slip, noise=noise,
+    sx, sy, stheta = (float(a) for a in start)
+    start_pose = (sx, sy, stheta)
+    truck = Truck(plant, start_pose, slip=slip, noise=noise,
                   noise_model=noise_model, seed=seed)
     goal_pose = Pose2D(*(float(a) for a in goal))
     controller.set_goal(goal_pose)
@@ -156,7 +159,7 @@ def run_scenario(start: Sequence[float], goal: Sequence[float], *, duration: flo
         if trace is not None:
             trace.t.append(t)
             trace.true_pose.append(truck.pose)
-            trace.measured.append(tuple(measured))
+            trace.measured.append((measured.x, measured.y, measured.theta))
             trace.v_d.append(v_d)
             trace.delta_d.append(delta_d)
             trace.v.append(truck.actuators.v)
@@ -180,7 +183,7 @@ def run_scenario(start: Sequence[float], goal: Sequence[float], *, duration: flo
     x, y, theta = truck.pose
     final = (x, y, wrap_angle(theta))
     return ScenarioResult(
-        start=tuple(float(a) for a in start), goal=tuple(goal_pose), law=law,
+        start=start_pose, goal=(goal_pose.x, goal_pose.y, goal_pose.theta), law=law,
         final_pose=final, reached=controller.mode is Mode.REACHED,
         time_to_reached=time_to_reached, time_to_within_tolerance=time_to_within,
         path_length=path_length, direction_switches=switches,

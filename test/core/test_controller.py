@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from forklift_nav.core.control_laws import configuration_law, DriveCommand
-from forklift_nav.core.controller import ConfigurationController, ControllerConfig, Mode
+from forklift_nav.core.controller import ConfigurationController, Mode
+from forklift_nav.core.controller_config import ControllerConfig
 from forklift_nav.core.geometry import Pose2D
 from forklift_nav.core.navigation import BACKWARD, FORWARD, navigation_variables
 from forklift_nav.params.params_file import node_params

@@ -4,7 +4,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from forklift_nav.core.controller import ControllerConfig
+from forklift_nav.core.controller_config import ControllerConfig
 from forklift_nav.core.parameters import CONTROLLER
 from forklift_nav.params.params_file import default_params_file
 from forklift_nav.params.schema import Param, ParamError, Schema
