@@ -37,6 +37,7 @@ from forklift_nav.bags import TYPESTORE
 from forklift_nav.bags.qos import INFINITE
 from forklift_nav.core.drive_joints import DriveJoints, DriveState
 from forklift_nav.core.geometry import quaternion_to_yaw, yaw_to_quaternion
+from forklift_nav.core.parameters import CONTROLLER
 from forklift_nav.core.supervisor import Supervisor
 from forklift_nav.params.params_file import node_params
 from forklift_nav.ros.messages import drive_feedback_message
@@ -110,7 +111,7 @@ class SimTruck:
             for _ in range(round(0.1 * self.plant.inner_rate)):
                 self.truck.step(*self.command)
         self.feedback_pub.publish(drive_feedback_message(
-            DriveJoints(), self.truck.actuators.drive_state(),
+            DriveJoints.from_params(CONTROLLER.defaults()), self.truck.actuators.drive_state(),
             self.ros.node.get_clock().now().to_msg()))
         msg = self._message(*self.truck.measure())
         self.pose_pub.publish(msg)
@@ -233,7 +234,7 @@ def command_message(ns: int, omega: float, delta: float) -> Any:
 def feedback_message(ns: int, state: DriveState) -> Any:
     """A rosbags sensor_msgs/JointState as the PLC bridge sends it."""
     import numpy as np
-    names, position, velocity = DriveJoints().feedback(state)
+    names, position, velocity = DriveJoints.from_params(CONTROLLER.defaults()).feedback(state)
     return T['sensor_msgs/msg/JointState'](
         header=_header(ns, 'base_link'), name=list(names), position=np.array(position),
         velocity=np.array(velocity), effort=np.array([], dtype=float))

@@ -51,9 +51,9 @@ class DriveState(NamedTuple):
 class DriveJoints:
     """The two joint names and the wheel radius that turns wheel speed into ground speed."""
 
-    steering: str = 'steering_joint'
-    traction: str = 'traction_joint'
-    wheel_radius: float = 0.15     # r_r [m]
+    steering: str
+    traction: str
+    wheel_radius: float            # r_r [m]
 
     def __post_init__(self) -> None:
         if not self.steering or not self.traction or self.steering == self.traction:

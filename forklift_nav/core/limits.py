@@ -31,7 +31,7 @@ class Limits:
     delta_rate_max: float
     steering_error_max: float
     turn_rate_max: float
-    fault_deceleration: float = 1.5
+    fault_deceleration: float
 
     def __post_init__(self) -> None:
         for name in ('v_max', 'a_max', 'delta_max', 'delta_rate_max', 'steering_error_max',

@@ -1,38 +1,43 @@
-"""`DriverConfig`: what `Nav200Session` needs from the `nav200_driver` parameters; no ROS."""
+"""`DriverConfig`: what `Nav200Session` needs from the `nav200_driver` parameters; no ROS.
+
+Every value comes from the parameters (`nav200.parameters.NAV200_DRIVER`, the one place with
+their defaults): `from_params` for given values, `defaults` for the schema's.
+"""
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
-import math
+from dataclasses import dataclass, replace
 from typing import Any
 
-from forklift_nav import nav200
 from forklift_nav.core.geometry import Pose2D
 from forklift_nav.nav200.fix_checks import FixLimits
-
-NO_MOUNT = Pose2D(0.0, 0.0, 0.0)
-DEFAULT_LIMITS = FixLimits()
+from forklift_nav.nav200.parameters import NAV200_DRIVER
 
 
 @dataclass(frozen=True)
 class DriverConfig:
     """What the session needs from the parameters; replaced as a whole when one changes."""
 
-    rate: float = 10.0
-    timeout: float = 0.5
-    setup_timeout: float = 5.0
-    failures_before_reinit: int = 3
-    limits: FixLimits = DEFAULT_LIMITS
-    stddev_xy: float = 0.01 / math.sqrt(3.0)
-    stddev_yaw: float = 0.001 / math.sqrt(3.0)
-    min_quality: int = 50
-    layer: int = 0
-    sliding_mean: int = 0
-    mount: Pose2D = NO_MOUNT
-    use_speed_input: bool = False
-    speed_telegram: str = 'Pw'
-    omega_scale: float = nav200.OMEGA_COUNTS_PER_RAD_S
-    feedback_timeout: float = 0.5
+    rate: float
+    timeout: float
+    setup_timeout: float
+    failures_before_reinit: int
+    limits: FixLimits
+    stddev_xy: float
+    stddev_yaw: float
+    min_quality: int
+    layer: int
+    sliding_mean: int
+    mount: Pose2D
+    use_speed_input: bool
+    speed_telegram: str
+    omega_scale: float
+    feedback_timeout: float
+
+    @classmethod
+    def defaults(cls, **changes: Any) -> DriverConfig:
+        """The schema's defaults, with `changes` to the fields."""
+        return replace(cls.from_params(NAV200_DRIVER.defaults()), **changes)
 
     @classmethod
     def from_params(cls, p: Mapping[str, Any]) -> DriverConfig:

@@ -30,15 +30,15 @@ REPEAT, OUTSIDE, JUMP = 'repeat', 'outside_workspace', 'jump'
 class FixLimits:
     """Where the truck can be and how fast it can move (names as the driver's parameters)."""
 
-    x_min: float = -100.0
-    x_max: float = 100.0
-    y_min: float = -100.0
-    y_max: float = 100.0
-    v_max: float = 1.5           # [m/s] limits.v_max
-    yaw_rate_max: float = 1.5 / 1.3  # [rad/s] v_max / wheelbase
-    jump_margin: float = 0.2     # [m] two fixes' noise and the speed's overshoot
-    heading_margin: float = 0.1  # [rad]
-    scan_period: float = 0.125   # [s] one fix per scan-head revolution
+    x_min: float                 # [m] fix_area.*
+    x_max: float
+    y_min: float
+    y_max: float
+    v_max: float                 # [m/s] limits.v_max
+    yaw_rate_max: float          # [rad/s] v_max / wheelbase
+    jump_margin: float           # [m] two fixes' noise and the speed's overshoot
+    heading_margin: float        # [rad]
+    scan_period: float           # [s] one fix per scan-head revolution
 
 
 class FixChecks:

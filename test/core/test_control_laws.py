@@ -33,7 +33,7 @@ from forklift_nav.sim.plant import Body
 L = PLANT.wheelbase
 RNG = np.random.default_rng(20261214)
 LIMITS = Limits(v_max=1.5, a_max=1.0, delta_max=0.5 * math.pi, delta_rate_max=1.5,
-                steering_error_max=0.35, turn_rate_max=0.6)
+                steering_error_max=0.35, turn_rate_max=0.6, fault_deceleration=1.5)
 
 
 def law(robust: bool = False, gains: Gains = GAINS):

@@ -45,4 +45,4 @@ def test_bad_commands_are_refused_with_their_kind(names, positions, velocities, 
 def test_joint_names_must_be_distinct_and_non_empty():
     for steering, traction in (('a', 'a'), ('', 'b'), ('a', '')):
         with pytest.raises(ValueError):
-            DriveJoints(steering, traction)
+            DriveJoints(steering, traction, 0.15)

@@ -8,7 +8,7 @@ from forklift_nav.core.control_laws import DriveCommand
 from forklift_nav.core.limits import limit_command, Limits
 
 LIMITS = Limits(v_max=1.5, a_max=1.0, delta_max=0.5 * math.pi, delta_rate_max=1.5,
-                steering_error_max=0.35, turn_rate_max=0.6)
+                steering_error_max=0.35, turn_rate_max=0.6, fault_deceleration=1.5)
 T = 0.1
 
 
@@ -36,7 +36,7 @@ def test_the_steering_rate_is_limited_and_the_wheel_waits_for_the_steering():
 def test_speed_falls_smoothly_with_the_steering_error():
     speeds = [limit_command(DriveCommand(1.0, e), DriveCommand(1.0, 0.0), Limits(
         v_max=1.5, a_max=100.0, delta_max=1.5, delta_rate_max=1e-9, steering_error_max=0.35,
-        turn_rate_max=0.6), T).v for e in (0.0, 0.1, 0.2, 0.3, 0.35, 0.5)]
+        turn_rate_max=0.6, fault_deceleration=1.5), T).v for e in (0.0, 0.1, 0.2, 0.3, 0.35, 0.5)]
     assert speeds[0] == pytest.approx(1.0)
     assert all(a > b for a, b in itertools.pairwise(speeds))
     assert speeds[4] == pytest.approx(0.0, abs=1e-9) and speeds[5] == 0.0
@@ -44,7 +44,7 @@ def test_speed_falls_smoothly_with_the_steering_error():
 
 def test_the_steering_angle_limit_applies():
     narrow = Limits(v_max=1.5, a_max=1.0, delta_max=0.5, delta_rate_max=100.0,
-                    steering_error_max=1.5, turn_rate_max=0.6)
+                    steering_error_max=1.5, turn_rate_max=0.6, fault_deceleration=1.5)
     assert limit_command(DriveCommand(0.5, 1.2), DriveCommand(0.5, 0.0), narrow, T).delta == 0.5
 
 
@@ -52,6 +52,6 @@ def test_the_steering_angle_limit_applies():
                                  {'delta_rate_max': math.nan}])
 def test_bad_limits_are_refused(bad):
     values = {'v_max': 1.5, 'a_max': 1.0, 'delta_max': 1.5, 'delta_rate_max': 1.5,
-                  'steering_error_max': 0.35, 'turn_rate_max': 0.6}
+              'steering_error_max': 0.35, 'turn_rate_max': 0.6, 'fault_deceleration': 1.5}
     with pytest.raises(ValueError):
         Limits(**{**values, **bad})

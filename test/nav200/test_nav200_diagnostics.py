@@ -28,7 +28,7 @@ HEALTHY = SessionSnapshot(
     last_fix_age=0.04, rate=10.0, rate_window=2.0, rate_events=110, connected=True,
     bytes_rx=2100, bytes_tx=900, opens=2, last_error='', port_errors=3, feedback_messages=40,
     feedback_age=0.02, feedback_errors=1, speed_requests=35, last_speed_sent=(0.5, 0.0, -0.1))
-SPEED_INPUT = DriverConfig(use_speed_input=True, feedback_timeout=0.3)
+SPEED_INPUT = DriverConfig.defaults(use_speed_input=True, feedback_timeout=0.3)
 
 LINK_KEYS = ['port', 'baudrate', 'parity', 'connected', 'state', 'device_version', 'bytes_rx',
              'bytes_tx', 'position_requests', 'frames_ok', 'timeouts', 'bcc_errors',
@@ -82,7 +82,8 @@ def test_a_healthy_session_reports_every_task_ok_with_the_documented_keys() -> N
 
 
 def test_without_the_speed_input_there_is_no_speed_task() -> None:
-    reports = health_reports(HEALTHY, DriverConfig(), port=PORT, baudrate=9600, parity='none')
+    reports = health_reports(HEALTHY, DriverConfig.defaults(), port=PORT, baudrate=9600,
+                             parity='none')
     assert [r.name for r in reports] == ['serial link', 'pose rate', 'position quality']
     assert (reports[0].values['baudrate'], reports[0].values['parity']) == (9600, 'none')
 
@@ -120,7 +121,7 @@ def test_pose_rate_levels_within_ten_percent_of_the_target(changes: dict, level:
 
 def test_pose_rate_is_judged_against_what_the_scan_head_can_give() -> None:
     # 10 Hz polls of an 8 Hz scan head: 8 new fixes a second are all there is.
-    config = DriverConfig(rate=10.0)
+    config = DriverConfig.defaults(rate=10.0)
     assert config.expected_rate == 8.0
     status = report('pose rate', config, rate=8.0, expected_rate=config.expected_rate)
     assert (status.level, status.message) == (OK, 'Desired frequency met')
@@ -130,7 +131,7 @@ def test_pose_rate_is_judged_against_what_the_scan_head_can_give() -> None:
     # A device that answers every 10 Hz request with a new fix is fine; more is not.
     assert report('pose rate', config, rate=10.0, expected_rate=8.0).level == OK
     assert report('pose rate', config, rate=11.5, expected_rate=8.0).level == WARN
-    assert DriverConfig(rate=5.0).expected_rate == 5.0
+    assert DriverConfig.defaults(rate=5.0).expected_rate == 5.0
     assert status.values['Minimum acceptable frequency (Hz)'] == pytest.approx(7.2)
 
 
@@ -151,7 +152,7 @@ def test_position_quality_levels(position: Position | None, level: int, message:
 def test_position_quality_before_the_first_fix_has_no_age() -> None:
     status = report('position quality', last_fix_age=None, fixes=0)
     assert status.values['last_fix_age_s'] == -1.0 and status.values['fixes_published'] == 0
-    assert report('position quality', DriverConfig(min_quality=96)).level == WARN
+    assert report('position quality', DriverConfig.defaults(min_quality=96)).level == WARN
 
 
 @pytest.mark.parametrize(('feedback_age', 'level', 'message'), [

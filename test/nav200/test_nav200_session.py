@@ -29,7 +29,7 @@ from forklift_nav.ports.serial_link import SerialLink
 
 TIMEOUT = 0.2  # the reply timeout in these tests (the driver's default is 0.5 s)
 # Fast polls and short setup replies: short tests (the driver's setup timeout is 5 s).
-CONFIG = DriverConfig(rate=40.0, timeout=TIMEOUT, setup_timeout=TIMEOUT)
+CONFIG = DriverConfig.defaults(rate=40.0, timeout=TIMEOUT, setup_timeout=TIMEOUT)
 HEADING = 0.5
 
 

@@ -27,6 +27,7 @@ from std_srvs.srv import Trigger
 
 from forklift_nav.core.drive_joints import DriveJoints, DriveState
 from forklift_nav.core.geometry import Pose2D, yaw_to_quaternion
+from forklift_nav.core.parameters import CONTROLLER
 from forklift_nav.core.supervisor import Supervisor
 from forklift_nav.params.params_file import default_params_file, node_params
 from forklift_nav.ros.messages import drive_feedback_message
@@ -37,6 +38,7 @@ PARAMS = node_params('configuration_controller')
 R = PARAMS['truck.wheel_radius']
 T = PARAMS['period']
 RECOVERY_POSES = round(PARAMS['pose_check.recovery_time'] / PARAMS['period']) + 1
+JOINTS = DriveJoints.from_params(CONTROLLER.defaults())
 
 
 class Rig(RosTestNode):
@@ -92,7 +94,7 @@ class Rig(RosTestNode):
             wheels, stamp_ns = self.sent or (self.wheels(), self.stamp_ns)
             stamp = PoseStamped().header.stamp
             stamp.sec, stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
-            self.feedback_pub.publish(drive_feedback_message(DriveJoints(), wheels, stamp))
+            self.feedback_pub.publish(drive_feedback_message(JOINTS, wheels, stamp))
 
     def wheels(self) -> DriveState:
         """The drive following the last command, its wheel where the truck is."""
