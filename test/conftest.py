@@ -16,8 +16,12 @@ import pytest
 from forklift_nav.ros import transport  # no rclpy in it either
 
 # Set before any test imports rclpy. A domain per pytest process keeps concurrent runs apart
-# (valid Linux domain ids are 0..101).
+# (valid Linux domain ids are 0..101); a pytest-xdist worker takes the next ones after its
+# session's, since it inherits the session's environment.
 os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
+if (worker := os.environ.get('PYTEST_XDIST_WORKER', '')).startswith('gw'):
+    os.environ['ROS_DOMAIN_ID'] = str(1 + (int(os.environ['ROS_DOMAIN_ID']) + int(worker[2:]))
+                                      % 100)
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 # The transport of the package's own processes (forklift_nav.ros.node_main.init), for the
 # tests' nodes too: UDP on the loopback, never Fast DDS's shared memory.

@@ -15,6 +15,7 @@ import time
 from typing import TypeVar
 
 import pytest
+from waiting import wait_until
 
 BIN = Path(sys.executable).parent
 T = TypeVar('T')
@@ -123,16 +124,12 @@ class Process:
         For waits that need no DDS spinning. Fails if the process exits first or `timeout`
         passes.
         """
-        deadline = time.monotonic() + timeout
-        while not (result := condition()):
+        def step() -> None:
             if not self.running:
                 raise AssertionError(f'{self.name} exited ({self.proc.returncode}) before '
                                      f'{what}:\n{self.output()}')
-            if time.monotonic() > deadline:
-                raise AssertionError(f'timed out after {timeout:g} s waiting for {what}:\n'
-                                     f'{self.output()}')
             time.sleep(0.05)
-        return result
+        return wait_until(condition, what, timeout, step, lambda: '\n' + self.output())
 
 
 class Processes:

@@ -17,6 +17,7 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.task import Future
+from waiting import wait_until
 
 TIMEOUT = 15.0      # for conditions that normally hold within a second or two
 T = TypeVar('T')
@@ -116,14 +117,9 @@ class RosTestNode:
         After `timeout` seconds, an AssertionError naming `what` (and the latest diagnostics,
         if collected).
         """
-        deadline = time.monotonic() + timeout
-        while not (result := condition()):
-            if time.monotonic() > deadline:
-                seen = '' if self._diagnostics is None else (
-                    f'; diagnostics {self._diagnostics.latest}')
-                raise AssertionError(f'timed out after {timeout:g} s waiting for {what}{seen}')
-            self.spin_once()
-        return result
+        seen = None if self._diagnostics is None else (
+            lambda: f'diagnostics {self._diagnostics.latest}')
+        return wait_until(condition, what, timeout, self.spin_once, seen)
 
     def result(self, future: Future, what: str, timeout: float = TIMEOUT) -> Any:
         """Spin until a service call or parameter request is answered; the answer."""

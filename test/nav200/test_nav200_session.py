@@ -17,6 +17,7 @@ import threading
 import time
 
 import pytest
+from waiting import wait_until
 
 from forklift_nav import nav200
 from forklift_nav.core.geometry import Pose2D
@@ -31,14 +32,6 @@ TIMEOUT = 0.2  # the reply timeout in these tests (the driver's default is 0.5 s
 # Fast polls and short setup replies: short tests (the driver's setup timeout is 5 s).
 CONFIG = DriverConfig.defaults(rate=40.0, timeout=TIMEOUT, setup_timeout=TIMEOUT)
 HEADING = 0.5
-
-
-def wait_until(condition: Callable[[], object], what: str, timeout: float = 10.0) -> None:
-    deadline = time.monotonic() + timeout
-    while not condition():
-        if time.monotonic() > deadline:
-            pytest.fail(f'timed out after {timeout:g} s waiting for {what}')
-        time.sleep(0.005)
 
 
 class SteppedClock:

@@ -15,6 +15,7 @@ import time
 
 import pytest
 import serial
+from waiting import wait_until
 
 from forklift_nav.plc.emulator import PlcEmulator, PlcState
 from forklift_nav.plc.protocol import (
@@ -71,17 +72,19 @@ class Pc:
     def wait_for(self, predicate: Callable[[Feedback], bool],
                  timeout: float = TIMEOUT) -> Feedback:
         """Poll (repeating `command` every 50 ms) until a new feedback frame satisfies it."""
-        deadline = time.monotonic() + timeout
         seen = len(self.feedback)
-        while time.monotonic() < deadline:
+
+        def found() -> Feedback | None:
+            nonlocal seen
+            new, seen = self.feedback[seen:], len(self.feedback)
+            return next((fb for _, fb in new if predicate(fb)), None)
+
+        def step() -> None:
             if self.command is not None and time.monotonic() - self.last_write >= COMMAND_PERIOD:
                 self.send(*self.command)
             self.poll(0.01)
-            for _, fb in self.feedback[seen:]:
-                if predicate(fb):
-                    return fb
-            seen = len(self.feedback)
-        raise AssertionError(f'no such feedback within {timeout} s; last {self.latest}')
+        return wait_until(found, 'such a feedback frame', timeout, step,
+                          lambda: f'last {self.latest}')
 
     def run_for(self, seconds: float) -> None:
         """Keep the link going (commands and feedback) for this long: a required spacing."""
@@ -107,13 +110,6 @@ def pc(plc: PlcEmulator) -> Iterator[Pc]:
     side = Pc(plc.path)
     yield side
     side.close()
-
-
-def wait_until(condition: Callable[[], bool], timeout: float = TIMEOUT) -> None:
-    deadline = time.monotonic() + timeout
-    while not condition():
-        assert time.monotonic() < deadline, 'condition not met in time'
-        time.sleep(0.005)
 
 
 def drive(pc: Pc, v: float = 0.5, delta: float = 0.2) -> Feedback:
@@ -379,7 +375,7 @@ def test_port_vanishes_and_reappears(plc: PlcEmulator, pc: Pc) -> None:
         for _ in range(100):
             pc.poll(0.01)
             pc.port.write(b'x')
-    wait_until(lambda: plc.watchdog_tripped)                        # the PLC notices
+    wait_until(lambda: plc.watchdog_tripped, 'the watchdog trip', TIMEOUT)   # the PLC notices
     plc.reappear()
     pc.close()
     pc.port = serial.Serial(pc.path, 115200, timeout=0)

@@ -20,6 +20,7 @@ from typing import TypeVar
 
 from manual_clock import ManualClock
 import pytest
+from waiting import pause, wait_until
 
 from forklift_nav.core.drive_joints import DriveState, JointStateRefused
 from forklift_nav.core.health import ERROR, OK, STALE, WARN
@@ -102,16 +103,15 @@ class Rig:
 
         That is how the controller publishes drive_command.
         """
-        deadline = time.monotonic() + TIMEOUT
         last_submit = -math.inf
-        while not (result := condition()):
-            if time.monotonic() > deadline:
-                raise AssertionError(f'timed out waiting for {what}; log {self.lines}')
+
+        def step() -> None:
+            nonlocal last_submit
             if command is not None and time.monotonic() - last_submit >= 0.1:
                 last_submit = time.monotonic()
                 self.session.submit(*command)
-            time.sleep(0.005)
-        return result
+            pause()
+        return wait_until(condition, what, TIMEOUT, step, lambda: f'log {self.lines}')
 
     def drive(self, v: float = 0.5, delta: float = 0.2) -> None:
         """Command (v, delta) until the emulated wheel follows."""

@@ -32,7 +32,7 @@ from process_harness import Processes, running
 import pytest
 from ros_harness import namespace
 
-pytestmark = [pytest.mark.dds, pytest.mark.slow]
+pytestmark = [pytest.mark.dds, pytest.mark.slow, pytest.mark.drill]
 
 DRILLS = Path(__file__).resolve().parents[2] / 'config' / 'drills'
 GOAL = ('0', '0', '0')
