@@ -31,26 +31,18 @@ an existing key keeping its place (rcl_yaml_param_parser `find_node`), and rclpy
 keys that match the node in that order, the later winning (rclpy node.cpp
 `_populate_node_parameters_from_rcl_params`). A `/**` key merges into the shipped file's `/**`,
 which comes before `/**/nav200_driver`, so the shipped `/dev/nav200` would win; the fully
-qualified key is new, comes last and wins. `graph` is plain Python, without launch, so that the
-tests start the executables with exactly these arguments (test/test_launch_file.py).
+qualified key is new, comes last and wins. The graph is `forklift_nav.tools.graph_spec`'s, as
+bringup's, plain Python, so that the tests start the executables with exactly these arguments
+(test/test_launch_file.py).
 """
 import os
 from pathlib import Path
-from typing import Any, NamedTuple
 
+from forklift_nav.tools.graph_spec import graph
 from forklift_nav.tools.sros2_keystore import domain_id, verify_keystore
 from forklift_nav.tools.sros2_policy import enclave_path, RVIZ
 
-SIM_DIR = '/tmp/forklift_nav'       # the simulator's pty links, one folder per namespace
 FLAGS = {'true': True, '1': True, 'false': False, '0': False}   # as launch's conditions read them
-
-
-# No dataclass: launch loads this file as a module it does not register in sys.modules.
-class NodeSpec(NamedTuple):
-    """One node of the graph: its executable (also its name) and this launch's values."""
-
-    executable: str
-    overrides: dict[str, Any]
 
 
 def flag(name: str, text: str) -> bool:
@@ -59,25 +51,6 @@ def flag(name: str, text: str) -> bool:
         return FLAGS[text.strip().lower()]
     except KeyError:
         raise ValueError(f'launch argument {name} must be true or false, not {text!r}') from None
-
-
-def sim_ports(namespace: str) -> dict[str, str]:
-    """The simulator's NAV200 and PLC links for a namespace, where bringup puts them."""
-    folder = os.path.join(SIM_DIR, namespace.strip('/') or 'default')
-    return {'nav200': os.path.join(folder, 'nav200'), 'plc': os.path.join(folder, 'plc')}
-
-
-def graph(sim: bool, namespace: str, use_sim_time: bool) -> list[NodeSpec]:
-    """The nodes, each with the values it gets beside the params file."""
-    common = {'use_sim_time': use_sim_time}
-    ports = sim_ports(namespace)
-    nodes = [NodeSpec('plant_simulator', {**common, 'nav200_link': ports['nav200'],
-                                          'plc_link': ports['plc']})] if sim else []
-    nodes += [NodeSpec('nav200_driver', {**common, **({'port': ports['nav200']} if sim else {})}),
-              NodeSpec('plc_bridge', {**common, **({'port': ports['plc']} if sim else {})}),
-              NodeSpec('configuration_controller', common),
-              NodeSpec('forklift_visualizer', common)]
-    return nodes
 
 
 def security_environment(security: bool, keystore: str, use_sim_time: bool,
@@ -115,7 +88,7 @@ def generate_launch_description():
         namespace = value('namespace')
         ns = '/' + namespace.strip('/') if namespace.strip('/') else ''
         use_sim_time = flag('use_sim_time', value('use_sim_time'))
-        specs = graph(flag('sim', value('sim')), namespace, use_sim_time)
+        specs = graph(flag('sim', value('sim')), namespace, {'use_sim_time': use_sim_time})
         rviz = flag('rviz', value('rviz'))
         names = [spec.executable for spec in specs] + ([RVIZ] if rviz else [])
         environment = security_environment(flag('security', value('security')),

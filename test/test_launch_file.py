@@ -42,6 +42,7 @@ from sensor_msgs.msg import JointState
 import yaml
 
 from forklift_nav.params.params_file import default_params_file, node_params
+from forklift_nav.tools.graph_spec import graph, NodeSpec, sim_ports
 from forklift_nav.tools.sros2_policy import enclave_path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -86,28 +87,29 @@ def launch_ros_command(spec, namespace: str | None, params_file: Path,
     return cmd, dict_file
 
 
-def spec_of(executable: str, namespace: str, sim: bool = True):
-    (spec,) = [s for s in launch_file.graph(sim, namespace, False) if s.executable == executable]
+def spec_of(executable: str, namespace: str, sim: bool = True) -> NodeSpec:
+    (spec,) = [s for s in graph(sim, namespace, {'use_sim_time': False})
+               if s.executable == executable]
     return spec
 
 
 # --- the description, without DDS ----------------------------------------------------------
 
 def test_the_graph_names_installed_executables_with_and_without_the_simulator():
-    simulated = {s.executable for s in launch_file.graph(True, '', False)}
+    simulated = {s.executable for s in graph(True, '', {'use_sim_time': False})}
     assert simulated == {'plant_simulator', 'nav200_driver', 'plc_bridge',
                          'configuration_controller', 'forklift_visualizer'}
     assert simulated <= console_scripts()
-    real = launch_file.graph(False, 'truck1', True)
+    real = graph(False, 'truck1', {'use_sim_time': True})
     assert {s.executable for s in real} == simulated - {'plant_simulator'}
     # Without the simulator the ports are the params file's; use_sim_time goes to every node.
     assert all(s.overrides == {'use_sim_time': True} for s in real)
 
 
 def test_the_simulators_ports_are_per_namespace_as_bringups():
-    assert launch_file.sim_ports('') == {'nav200': '/tmp/forklift_nav/default/nav200',
+    assert sim_ports('') == {'nav200': '/tmp/forklift_nav/default/nav200',
                                          'plc': '/tmp/forklift_nav/default/plc'}
-    ports = launch_file.sim_ports('/truck1')
+    ports = sim_ports('/truck1')
     assert spec_of('plant_simulator', '/truck1').overrides['nav200_link'] == ports['nav200']
     assert spec_of('nav200_driver', '/truck1').overrides['port'] == ports['nav200']
     assert spec_of('plc_bridge', '/truck1').overrides['port'] == ports['plc']
@@ -157,8 +159,7 @@ def truck_keystore(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 def test_security_sets_the_three_variables_for_a_keystore_the_nodes_start_under(
         truck_keystore: Path):
-    nodes = [enclave_path('/truck1', s.executable) for s in launch_file.graph(False, 'truck1',
-                                                                              False)]
+    nodes = [enclave_path('/truck1', s.executable) for s in graph(False, 'truck1')]
     assert launch_file.security_environment(False, '', True, nodes) == {}
     assert launch_file.security_environment(True, str(truck_keystore), False, nodes) == {
         'ROS_SECURITY_ENABLE': 'true', 'ROS_SECURITY_STRATEGY': 'Enforce',
@@ -201,7 +202,7 @@ def test_launched_nodes_open_the_simulators_ports(tmp_path: Path, processes: Pro
     # A namespace of this test's own keeps its ptys apart from other runs on this machine;
     # the root namespace takes the same path through launch_ros (the test above).
     namespace = unique_namespace('launch')
-    ports = launch_file.sim_ports(namespace)
+    ports = sim_ports(namespace)
     started = {}
     for name in ('plant_simulator', 'nav200_driver', 'plc_bridge'):
         cmd, _ = launch_ros_command(spec_of(name, namespace), namespace, default_params_file(),

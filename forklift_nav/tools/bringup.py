@@ -62,17 +62,11 @@ from forklift_nav.sim.parameters import PLANT_SIMULATOR
 from forklift_nav.tools.cli import OneLineParser
 from forklift_nav.tools.drill import Drill, DrillError, load_drill
 from forklift_nav.tools.drill_run import run_drill
+from forklift_nav.tools.graph_spec import graph
 from forklift_nav.tools.send_goal import goal_message
 from forklift_nav.tools.sros2_keystore import domain_id, verify_keystore
 from forklift_nav.tools.sros2_policy import BRINGUP, enclave_path, normalize_namespace
-from forklift_nav.tools.truck_graph import (
-    Graph,
-    GRAPH_NODES,
-    new_run_dir,
-    Observer,
-    run_name,
-    waiting_for,
-)
+from forklift_nav.tools.truck_graph import Graph, new_run_dir, Observer, run_name, waiting_for
 
 # What a drill may kill or pause: the graph's nodes but the truck (plant_simulator) and the
 # recorder (a restart would need a new bag).
@@ -183,7 +177,7 @@ def check_security(parser: argparse.ArgumentParser, args: argparse.Namespace) ->
         args.keystore = Path(os.environ['ROS_SECURITY_KEYSTORE'])
     if args.keystore is None:
         return
-    nodes = [*([] if args.real else [PLANT_SIMULATOR.node]), *GRAPH_NODES, BRINGUP,
+    nodes = [*(spec.executable for spec in graph(not args.real, args.namespace)), BRINGUP,
              *(['bag_record'] if args.record is not None else [])]
     try:
         ns = normalize_namespace(args.namespace)

@@ -30,12 +30,11 @@ from forklift_nav.core.drive_joints import DriveJoints, JointStateRefused
 from forklift_nav.params.params_file import default_params_file
 from forklift_nav.ros.messages import planar_pose, read_drive_command, read_drive_feedback
 from forklift_nav.sim.scenario import Trace
+from forklift_nav.tools.graph_spec import graph, sim_ports, SIMULATOR
 from forklift_nav.tools.sros2_policy import enclave_path
 
 DRILL_TRUE_POSE_RATE = 50.0   # [Hz] sim/true_odom in a drill: 0.1 s acceleration windows
 RUN_NAME = '%Y_%m_%d-%H_%M_%S'  # a run's log directory, and its bag after 'rosbag2_'
-# The nodes of every graph, simulated or real, in the order they start.
-GRAPH_NODES = ('nav200_driver', 'plc_bridge', 'configuration_controller', 'forklift_visualizer')
 LOG_TAIL = 8                  # lines of a stalled node's log shown on the console
 TRACE_CAPACITY = 4000         # samples kept for the plot: 6.7 min at 10 Hz, then decimated
 
@@ -112,18 +111,17 @@ class Graph:
         self.args = args
         self.log_dir: Path = args.log_dir
         ns = args.namespace.rstrip('/')
-        links = Path('/tmp/forklift_nav') / (ns.strip('/') or 'default')
-        nav200, plc = str(links / 'nav200'), str(links / 'plc')
+        specs = graph(not args.real, ns)
         self.log_dir.mkdir(parents=True, exist_ok=True)
-        self.links = (nav200, plc)
-        x, y, theta = args.start
-        simulated = {'plant_simulator': {'start': {'x': x, 'y': y, 'theta': theta},
-                                         'nav200_link': nav200, 'plc_link': plc},
-                     'nav200_driver': {'port': nav200}, 'plc_bridge': {'port': plc}}
-        if getattr(args, 'drill', None) is not None:
-            simulated['plant_simulator']['true_pose_rate'] = DRILL_TRUE_POSE_RATE
-        run_file = write_run_params(self.log_dir / 'bringup_params.yaml', ns,
-                                    {} if args.real else simulated)
+        ports = sim_ports(ns)
+        self.links = (ports['nav200'], ports['plc'])
+        per_node = {spec.executable: dict(spec.overrides) for spec in specs if spec.overrides}
+        if not args.real:
+            x, y, theta = args.start
+            per_node[SIMULATOR]['start'] = {'x': x, 'y': y, 'theta': theta}
+            if getattr(args, 'drill', None) is not None:
+                per_node[SIMULATOR]['true_pose_rate'] = DRILL_TRUE_POSE_RATE
+        run_file = write_run_params(self.log_dir / 'bringup_params.yaml', ns, per_node)
         ros = ['--ros-args', '--params-file', str(args.params_file or default_params_file()),
                '--params-file', str(run_file)] + (['-r', f'__ns:={ns}'] if ns else [])
         self.namespace = ns
@@ -131,11 +129,10 @@ class Graph:
         self.commands: dict[str, list[str]] = {}
         self.bag: Path | None = None
         try:
-            if not args.real:
-                self._start('plant_simulator', ros)
-                self._wait_for_paths([nav200, plc], args.startup_timeout)
-            for node in GRAPH_NODES:
-                self._start(node, ros)
+            for spec in specs:
+                self._start(spec.executable, ros)
+                if spec.executable == SIMULATOR:      # the others open its ptys
+                    self._wait_for_paths(self.links, args.startup_timeout)
             if args.record is not None:
                 args.record.mkdir(parents=True, exist_ok=True)
                 self.bag = free_path(args.record, f'rosbag2_{name or run_name()}')
