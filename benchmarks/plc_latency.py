@@ -123,7 +123,7 @@ def run_bridge(node: Node, tmp: str, duration: float, rate: float,
     """Latency, fixed-rate frame gaps and CPU use of the bridge, at `rate` drive_commands/s."""
     log = FrameLog()
     plc = PlcEmulator(link_path=f'{tmp}/plc', on_command=log).start()
-    namespace = f'/plc_bench_{os.getpid()}'
+    namespace = node.get_namespace()
     proc = subprocess.Popen([str(BRIDGE), '--ros-args', '-r', f'__ns:={namespace}',
                              '-p', f'port:={plc.path}'],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -191,7 +191,8 @@ def main() -> None:
     os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     rclpy.init()
-    node = rclpy.create_node('plc_bench')
+    # The bridge takes drive_command from its namespace's controller alone (plc.commander).
+    node = rclpy.create_node('configuration_controller', namespace=f'/plc_bench_{os.getpid()}')
     try:
         with tempfile.TemporaryDirectory(prefix='plc_bench_') as tmp:
             r = run_bridge(node, tmp, args.duration, args.rate, args.warmup)

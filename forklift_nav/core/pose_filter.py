@@ -11,9 +11,8 @@ last fix (`core.odometry`, as `core.controller` passes it), then pulls it a frac
 the way to the new fix. The fixes' noise falls to sqrt(GAIN / (2 - GAIN)) of theirs: 0.38
 at 0.25, 2.2 mm. The odometry's errors are forgotten within 1 / GAIN = 4 fixes (0.5 s): the
 slip of Section 5.1 as the truck turns, which the wheels cannot see, and the drift of 1 % per
-metre rolled. In the Monte Carlo of docs/results.md, the truck's offset from its axis at the
-hand-over (within 0.3 m) fell from a median of 2.3 cm to 0.6 cm with the filter. Plain
-Python, no ROS.
+metre rolled. So the laws hand over closer to the goal's axis (docs/results.md, "Docking:
+precision and speed"). Plain Python, no ROS.
 """
 from __future__ import annotations
 
