@@ -459,7 +459,10 @@ def test_a_blocked_drive_command_stops_under_control_and_needs_a_zero_speed_comm
     stop = list(rig.frames[start:])
     assert all(c.enable for c in stop)                              # a ramp, not ENABLE off
     falls = [a.v - b.v for a, b in itertools.pairwise(stop)]
-    assert max(falls) <= CONFIG.fault_deceleration / CONFIG.send_rate + 1e-3
+    # The first stop frame may start lower, at the measured speed of a wheel that lags its
+    # command (plc.ramp.stop_start); from there on the ramp falls at fault_deceleration.
+    first = next(i for i, fall in enumerate(falls) if fall > 0.0)
+    assert max(falls[first + 1:]) <= CONFIG.fault_deceleration / CONFIG.send_rate + 1e-3
     assert stop[-1].v == 0.0 and max_rate(speeds, rig.plc.cycle) <= 1.6
     snapshot = rig.session.snapshot()
     command = health_reports(snapshot)[1]
