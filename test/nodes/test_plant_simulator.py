@@ -82,6 +82,14 @@ def test_direct_mode_drives_to_a_goal_faster_than_real_time(processes: Processes
         assert sim.stop() == 0, sim.output()
 
 
+# The yaw rate (16)-(18), v sin(delta) / l, changes at most (a_max + v_max delta_rate_max) / l;
+# the mean of its two ends is then off its average over a gap dt by at most a quarter of that
+# times dt (a loaded machine spreads the samples of the 4x simulated time).
+LIMITS = CONTROLLER.resolve()
+YAW_ACCEL_MAX = (LIMITS['limits.a_max'] + LIMITS['limits.v_max'] * LIMITS['limits.delta_rate_max']
+                 ) / LIMITS['truck.wheelbase']
+
+
 def check_true_odom(odom: list[Odometry], sim_start: float) -> None:
     """sim/true_odom: frames, the body's time in the stamps, speeds that fit the path."""
     assert {(m.header.frame_id, m.child_frame_id) for m in odom} == {('map', 'base_link')}
@@ -103,7 +111,7 @@ def check_true_odom(odom: list[Odometry], sim_start: float) -> None:
                 - quaternion_to_yaw(qa.x, qa.y, qa.z, qa.w)) / (tb - ta)
         wz = 0.5 * (a.twist.twist.angular.z + b.twist.twist.angular.z)
         if abs(turn) < 3.0:                               # not across the +-pi wrap
-            assert turn == pytest.approx(wz, abs=0.05)
+            assert turn == pytest.approx(wz, abs=0.05 + 0.25 * YAW_ACCEL_MAX * (tb - ta))
         moving += v > 0.3
     assert moving > 10
 
