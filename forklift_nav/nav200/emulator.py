@@ -231,10 +231,10 @@ class Nav200Emulator:
 
     def replug(self) -> None:
         """The adapter comes back: a new pty behind the same symlink."""
-        self._call(self._device.reappear)
+        self._call(self._device.replug)
 
     def _unplug(self) -> None:
-        self._device.vanish()
+        self._device.unplug()
         self._parser.reset()
 
     def _call(self, action: Callable[[], None]) -> None:

@@ -135,7 +135,7 @@ class PlantSimulator(Node):
 
     def _on_plc_cable(self, request: SetBool.Request,
                       response: SetBool.Response) -> SetBool.Response:
-        (self.plc.reappear if request.data else self.plc.vanish)()
+        (self.plc.replug if request.data else self.plc.unplug)()
         return self._cable('PLC', request, response)
 
     def _cable(self, device: str, request: SetBool.Request,

@@ -200,14 +200,14 @@ class PlcEmulator:
         with self._lock:
             self._drive_fault = Fault(fault)
 
-    def vanish(self) -> None:
+    def unplug(self) -> None:
         """Unplug the serial cable (the pty disappears)."""
-        self._in_thread(self._pty.vanish)
+        self._in_thread(self._pty.unplug)
 
-    def reappear(self) -> None:
+    def replug(self) -> None:
         """Plug it back in (a new pty behind the same link path)."""
         def plug() -> None:
-            self._pty.reappear()
+            self._pty.replug()
             self._parser.reset()
         self._in_thread(plug)
 

@@ -1,7 +1,7 @@
 """The device side of a pseudo-terminal, for emulators that stand in for real serial devices.
 
 A `PtyDevice` holds the master end; drivers open the slave end (or a stable symlink to it)
-exactly as they would open `/dev/ttyUSB0`. `vanish()` and `reappear()` play a USB adapter
+exactly as they would open `/dev/ttyUSB0`. `unplug()` and `replug()` play a USB adapter
 being pulled and plugged back in.
 """
 from __future__ import annotations
@@ -30,7 +30,7 @@ class PtyDevice:
 
     @property
     def is_present(self) -> bool:
-        """False between `vanish()` and `reappear()`."""
+        """False between `unplug()` and `replug()`."""
         return self._master is not None
 
     def open(self) -> None:
@@ -86,7 +86,7 @@ class PtyDevice:
             view = view[written:]
         return True
 
-    def vanish(self) -> None:
+    def unplug(self) -> None:
         """Unplug: close the pty (the driver's reads fail) and remove the symlink."""
         for fd in (self._master, self._slave):
             if fd is not None:
@@ -95,14 +95,14 @@ class PtyDevice:
         if self.link_path and os.path.lexists(self.link_path):
             os.unlink(self.link_path)
 
-    def reappear(self) -> None:
+    def replug(self) -> None:
         """Plug back in: a new pty behind the same symlink."""
         if self._master is None:
             self.open()
 
     def close(self) -> None:
         """Release the pty and the symlink for good."""
-        self.vanish()
+        self.unplug()
 
     def __enter__(self) -> PtyDevice:
         return self

@@ -59,7 +59,7 @@ class Rig(RosTestNode):
                                on_command=self._record).start()
         self.port = self.plc.path
         if not port_present:
-            self.plc.vanish()
+            self.plc.unplug()
         self.namespace = namespace(f'plc_{tag}')
         self.bridge = processes.start('plc_bridge', *ros_args(
             self.namespace, {'port': self.port, 'diagnostic_updater.period': 0.2}))
@@ -358,12 +358,12 @@ def test_port_vanishing_and_returning_resumes(rig: Rig) -> None:
     rig.drive()
     rig.spin_until(lambda: rig.value('serial link', 'opens'), 'diagnostics')
     opens = int(rig.value('serial link', 'opens'))
-    rig.plc.vanish()
+    rig.plc.unplug()
     rig.spin_until(lambda: rig.value('serial link', 'connected') == 'false',
                    'the port loss in /diagnostics')
     assert rig.level('serial link') == ERROR
     rig.spin_until(lambda: rig.plc.watchdog_tripped, 'the PLC watchdog')
-    rig.plc.reappear()
+    rig.plc.replug()
     t0 = time.monotonic()
     rig.drive()
     assert rig.frames_since(t0)
@@ -380,7 +380,7 @@ def test_missing_port_at_start_is_retried(make_rig: Callable[..., Rig]) -> None:
                    and rig.value('serial link', 'connected') == 'false', 'the missing port')
     rig.spin_for(0.5)                                               # a few re-open attempts
     assert rig.bridge.running
-    rig.plc.reappear()
+    rig.plc.replug()
     rig.drive()
     rig.spin_until(lambda: rig.level('serial link') == OK, 'the link up')
     assert rig.log_lines('PLC port down') == 1                      # logged once

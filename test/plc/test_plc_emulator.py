@@ -370,13 +370,13 @@ def test_internal_fault_trips(plc: PlcEmulator, pc: Pc) -> None:
 def test_port_vanishes_and_reappears(plc: PlcEmulator, pc: Pc) -> None:
     drive(pc)
     pc.command = None
-    plc.vanish()
+    plc.unplug()
     with pytest.raises((serial.SerialException, OSError)):    # the pty is gone
         for _ in range(100):
             pc.poll(0.01)
             pc.port.write(b'x')
     wait_until(lambda: plc.watchdog_tripped, 'the watchdog trip', TIMEOUT)   # the PLC notices
-    plc.reappear()
+    plc.replug()
     pc.close()
     pc.port = serial.Serial(pc.path, 115200, timeout=0)
     pc.parser.reset()

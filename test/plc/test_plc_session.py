@@ -185,7 +185,7 @@ def test_a_vanished_port_is_reopened_with_doubling_back_off(
     clock = WorkerClock()
     rig = make_rig(clock)
     rig.frame(0)
-    rig.plc.vanish()
+    rig.plc.unplug()
     rig.until(lambda: not rig.session.snapshot().connected, 'the port loss')
     errors = rig.session.snapshot().port_errors                     # the failed read
     # From the loss, then from each failed attempt: 0.1 s doubling up to 1 s.
@@ -199,7 +199,7 @@ def test_a_vanished_port_is_reopened_with_doubling_back_off(
         assert rig.session.snapshot().port_errors == errors, f'no retry after {gap} s'
     assert rig.logged('PLC port down') == 1
     count = len(rig.frames)
-    rig.plc.reappear()
+    rig.plc.replug()
     clock.advance(1.0)
     rig.until(lambda: rig.session.snapshot().connected, 'the port re-opened')
     assert rig.frame(count).seq == (rig.frames[count - 1].seq + 1) & 0xFF   # frames again
@@ -243,11 +243,11 @@ def test_a_crc_burst_trip_is_rearmed_without_a_zero_speed_command(rig: Rig) -> N
 
 def test_a_watchdog_trip_while_the_port_was_gone_is_rearmed_when_it_returns(rig: Rig) -> None:
     rig.drive()
-    rig.plc.vanish()
+    rig.plc.unplug()
     rig.until(lambda: rig.plc.watchdog_tripped and not rig.session.snapshot().connected,
               'the PLC watchdog and the port loss', command=(0.5, 0.2))
     assert health_reports(rig.session.snapshot())[0].level == ERROR
-    rig.plc.reappear()
+    rig.plc.replug()
     rig.drive()                                                     # re-opened, re-armed
     snapshot = rig.session.snapshot()
     assert (snapshot.opens, snapshot.watchdog_trips) == (2, 1)
@@ -270,7 +270,7 @@ def test_stop_sends_zero_speed_with_enable_off_then_closes_the_port(rig: Rig) ->
 
 def test_stop_with_the_port_gone_says_that_no_last_frame_went_out(rig: Rig) -> None:
     rig.drive()
-    rig.plc.vanish()
+    rig.plc.unplug()
     rig.until(lambda: not rig.session.snapshot().connected, 'the port loss')
     assert rig.session.stop() is False
     assert rig.logged('no last frame sent') == 1

@@ -110,7 +110,7 @@ def test_a_missing_port_is_retried_with_a_doubling_back_off(
 def test_a_vanished_port_is_reopened_after_the_back_off(
         link: SerialLink, device: PtyDevice, clock: ManualClock) -> None:
     assert link.ensure_open()
-    device.vanish()                                                # the adapter is pulled
+    device.unplug()                                                # the adapter is pulled
     assert receive(link, 1, timeout=0.5) == b''
     assert not link.is_open
     assert 'failed' in link.faults.active['port'] and link.faults.count('port') == 1
@@ -119,7 +119,7 @@ def test_a_vanished_port_is_reopened_after_the_back_off(
     assert not link.ensure_open() and link.faults.count('port') == 2   # still gone
     clock.advance(BACKOFF)
     assert not link.ensure_open() and link.faults.count('port') == 3
-    device.reappear()                                              # plugged back in
+    device.replug()                                              # plugged back in
     clock.advance(BACKOFF)
     assert not link.ensure_open()                                  # the back-off has doubled
     assert link.faults.count('port') == 3
@@ -133,11 +133,11 @@ def test_a_vanished_port_is_reopened_after_the_back_off(
 def test_a_write_to_a_vanished_port_fails_and_closes_it(
         link: SerialLink, device: PtyDevice, clock: ManualClock) -> None:
     assert link.ensure_open()
-    device.vanish()
+    device.unplug()
     assert not link.write(b'lost')
     assert not link.is_open and 'write' in link.last_error
     assert link.bytes_tx == 0                                      # nothing got through
-    device.reappear()
+    device.replug()
     clock.advance(BACKOFF)
     assert link.ensure_open() and link.write(b'sent') and link.bytes_tx == 4
 
@@ -145,17 +145,17 @@ def test_a_write_to_a_vanished_port_fails_and_closes_it(
 def test_the_back_off_starts_afresh_once_the_port_opens(
         link: SerialLink, device: PtyDevice, clock: ManualClock) -> None:
     assert link.ensure_open()
-    device.vanish()
+    device.unplug()
     link.write(b'lost')
     for _ in range(4):                                             # failed opens: 0.25 .. 2 s
         clock.advance(BACKOFF_MAX)
         assert not link.ensure_open()
-    device.reappear()
+    device.replug()
     clock.advance(BACKOFF_MAX)
     assert link.ensure_open()
-    device.vanish()
+    device.unplug()
     link.write(b'lost again')
-    device.reappear()
+    device.replug()
     clock.advance(BACKOFF)
     assert link.ensure_open() and link.opens == 3
 
