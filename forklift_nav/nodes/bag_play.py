@@ -44,7 +44,7 @@ from rosbags.rosbag2 import Reader
 from rosgraph_msgs.msg import Clock
 
 from forklift_nav.bags import BagError, message_class, open_bag, playback_qos, read_messages
-from forklift_nav.ros.node_main import init
+from forklift_nav.ros.node_main import init, split_ros_args
 from forklift_nav.ros.qos import to_ros_qos
 from forklift_nav.tools.cli import OneLineParser
 
@@ -206,9 +206,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of `ros2 run forklift_nav bag_play`."""
-    argv = list(sys.argv[1:] if argv is None else argv)
-    ros_args = argv[argv.index('--ros-args'):] if '--ros-args' in argv else []
-    args = build_parser().parse_args(argv[:len(argv) - len(ros_args)])
+    mine, ros_args = split_ros_args(argv)
+    args = build_parser().parse_args(mine)
     try:
         reader = open_bag(args.bag)
     except BagError as exc:

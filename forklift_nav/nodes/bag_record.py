@@ -48,7 +48,7 @@ from forklift_nav.bags import (
     STORAGES,
     WriterStats,
 )
-from forklift_nav.ros.node_main import run_node
+from forklift_nav.ros.node_main import run_node, split_ros_args
 from forklift_nav.ros.qos import to_bag_qos, to_ros_qos
 from forklift_nav.tools.cli import OneLineParser
 
@@ -203,9 +203,8 @@ def _recover(path: Path) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of `ros2 run forklift_nav bag_record`."""
-    argv = list(sys.argv[1:] if argv is None else argv)
-    ros_args = argv[argv.index('--ros-args'):] if '--ros-args' in argv else []
-    args = build_parser().parse_args(argv[:len(argv) - len(ros_args)])
+    mine, ros_args = split_ros_args(argv)
+    args = build_parser().parse_args(mine)
     if args.recover is not None:
         return _recover(args.recover)
     output = args.output or Path(datetime.now().strftime('rosbag2_%Y_%m_%d-%H_%M_%S'))

@@ -17,7 +17,7 @@ shared memory, whose publishes blocked with the GIL held while a participant joi
 """
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 import contextlib
 import os
 from pathlib import Path
@@ -117,9 +117,9 @@ def make_executor() -> Executor:
     return EventsExecutor()
 
 
-def split_ros_args(argv: list[str] | None) -> tuple[list[str], list[str]]:
+def split_ros_args(argv: Sequence[str] | None) -> tuple[list[str], list[str]]:
     """(the command's own arguments, its `--ros-args ...`) of a command line (sys.argv's)."""
-    argv = sys.argv[1:] if argv is None else argv
+    argv = list(sys.argv[1:] if argv is None else argv)
     ros_args = argv[argv.index('--ros-args'):] if '--ros-args' in argv else []
     return argv[:len(argv) - len(ros_args)], ros_args
 
