@@ -39,7 +39,7 @@ import os
 from pathlib import Path
 
 from forklift_nav.tools.graph_spec import graph
-from forklift_nav.tools.sros2_keystore import domain_id, verify_keystore
+from forklift_nav.tools.sros2_keystore import domain_id, enforce_environment, verify_keystore
 from forklift_nav.tools.sros2_policy import enclave_path, RVIZ
 
 FLAGS = {'true': True, '1': True, 'false': False, '0': False}   # as launch's conditions read them
@@ -65,8 +65,7 @@ def security_environment(security: bool, keystore: str, use_sim_time: bool,
     problems = verify_keystore(Path(keystore), enclaves, domain_id())
     if problems:
         raise ValueError(f'keystore {keystore}: {"; ".join(problems)}')
-    return {'ROS_SECURITY_ENABLE': 'true', 'ROS_SECURITY_STRATEGY': 'Enforce',
-            'ROS_SECURITY_KEYSTORE': keystore}
+    return enforce_environment(keystore)
 
 
 def generate_launch_description():

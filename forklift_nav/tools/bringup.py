@@ -64,7 +64,7 @@ from forklift_nav.tools.drill import Drill, DrillError, load_drill
 from forklift_nav.tools.drill_run import run_drill
 from forklift_nav.tools.graph_spec import graph
 from forklift_nav.tools.send_goal import goal_message
-from forklift_nav.tools.sros2_keystore import domain_id, verify_keystore
+from forklift_nav.tools.sros2_keystore import domain_id, enforce_environment, verify_keystore
 from forklift_nav.tools.sros2_policy import BRINGUP, enclave_path, normalize_namespace
 from forklift_nav.tools.truck_graph import Graph, new_run_dir, Observer, run_name, waiting_for
 
@@ -333,8 +333,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args.log_dir = new_run_dir(args.log_dir, name)
     print(f'bringup: logs in {args.log_dir}', flush=True)
     if args.keystore is not None:       # for bringup's node and every node it starts
-        os.environ.update(ROS_SECURITY_ENABLE='true', ROS_SECURITY_STRATEGY='Enforce',
-                          ROS_SECURITY_KEYSTORE=str(args.keystore.resolve()))
+        os.environ.update(enforce_environment(args.keystore.resolve()))
     ns = args.namespace.rstrip('/')
     init(['bringup', '--ros-args', '--enclave', enclave_path(ns, BRINGUP)],
          signal_handler_options=SignalHandlerOptions.NO)

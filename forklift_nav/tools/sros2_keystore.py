@@ -338,6 +338,12 @@ def _grant_problems(text: str, path: str, domain: str) -> list[str]:
     return problems
 
 
+def enforce_environment(keystore: Path | str) -> dict[str, str]:
+    """The variables under which a node starts only with valid files of its enclave here."""
+    return {'ROS_SECURITY_ENABLE': 'true', 'ROS_SECURITY_STRATEGY': 'Enforce',
+            'ROS_SECURITY_KEYSTORE': str(keystore)}
+
+
 def verify_keystore(root: Path, paths: Sequence[str] | None = None,
                     domain: str = '0') -> list[str]:
     """The problems of these enclaves (all of the keystore's without `paths`), one line each.
