@@ -5,8 +5,8 @@
         [--replay-minutes 20] [--json]
 
 - Offline replay: `forklift_nav.replay.replay` on a synthetic drive of `--replay-minutes` of
-  10 Hz poses (goal after goal, written with rosbags), in pose samples per second including
-  reading and decoding the bag (target >= 20 000).
+  10 Hz poses and 20 Hz feedback (goal after goal, written with rosbags), in pose samples per
+  second including reading and decoding the bag (target >= 20 000).
 - Recording: the real `bag_record` process records 10 topics at 100 Hz published by this
   process (reliable, PoseStamped numbered in pose.position.x) for `--duration` seconds
   (`--long`: 10 minutes, the issue's check). Reported: messages written per second, messages
@@ -42,66 +42,82 @@ NAMESPACE = '/bag_bench'
 # --- offline replay ----------------------------------------------------------------------
 
 def write_long_drive(path: Path, minutes: float) -> int:
-    """A drive of the simulated truck from goal to goal under the controller; pose count."""
+    """A drive of the simulated truck from goal to goal under the controller; pose count.
+
+    The closed loop of `sim.closed_loop` at 10 Hz, with the PLC's feedback every 40 ms; a new
+    goal every 30 s or once the last one is reached.
+    """
     import numpy as np
     from rosbags.rosbag2 import StoragePlugin, Writer
 
     from forklift_nav.bags import TYPESTORE
+    from forklift_nav.core.drive_joints import DriveJoints
     from forklift_nav.core.geometry import yaw_to_quaternion
+    from forklift_nav.core.parameters import CONTROLLER
     from forklift_nav.core.supervisor import Supervisor
     from forklift_nav.params.params_file import node_params
+    from forklift_nav.sim.closed_loop import ClosedLoop, SupervisorBrain
     from forklift_nav.sim.plant import PlantParams, Truck
 
     t = TYPESTORE.types
     params = node_params('configuration_controller')
-    sup = Supervisor.from_params(params)
+    brain = SupervisorBrain(Supervisor.from_params(params))
+    joints = DriveJoints.from_params(CONTROLLER.defaults())
     radius = float(params['truck.wheel_radius'])
-    plant = PlantParams.from_config()
-    truck = Truck(plant, (0.0, 0.0, 0.0), seed=5)
+    t0 = 1_797_000_000 * 10**9
+    loop = ClosedLoop(Truck(PlantParams.from_config(), (0.0, 0.0, 0.0), seed=5), [brain], 0.1,
+                      t0_ns=t0, arrival_delay=1e-3, record_feedback=True)
     rng = np.random.default_rng(5)
 
-    def stamp(ns: int):
-        return t['builtin_interfaces/msg/Time'](sec=ns // 10**9, nanosec=ns % 10**9)
+    def header(ns: int, frame: str):
+        return t['std_msgs/msg/Header'](
+            stamp=t['builtin_interfaces/msg/Time'](sec=ns // 10**9, nanosec=ns % 10**9),
+            frame_id=frame)
 
     def pose(ns: int, x: float, y: float, theta: float):
         q = yaw_to_quaternion(theta)
         return t['geometry_msgs/msg/PoseStamped'](
-            header=t['std_msgs/msg/Header'](stamp=stamp(ns), frame_id='map'),
+            header=header(ns, 'map'),
             pose=t['geometry_msgs/msg/Pose'](
                 position=t['geometry_msgs/msg/Point'](x=x, y=y, z=0.0),
                 orientation=t['geometry_msgs/msg/Quaternion'](*q)))
 
-    t0 = 1_797_000_000 * 10**9
+    def joint_state(ns: int, names, position, velocity):
+        return t['sensor_msgs/msg/JointState'](
+            header=header(ns, 'base_link'), name=list(names), position=np.array(position),
+            velocity=np.array(velocity), effort=np.array([], dtype=float))
+
     poses = round(minutes * 600)
     with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
         conns = {name: writer.add_connection(f'/{name}', msgtype, typestore=TYPESTORE)
                  for name, msgtype in (('pose', 'geometry_msgs/msg/PoseStamped'),
                                        ('goal_pose', 'geometry_msgs/msg/PoseStamped'),
-                                       ('drive_command', 'sensor_msgs/msg/JointState'))}
+                                       ('drive_command', 'sensor_msgs/msg/JointState'),
+                                       ('drive_feedback', 'sensor_msgs/msg/JointState'))}
 
         def write(name: str, ns: int, msg: object) -> None:
             writer.write(conns[name], ns, TYPESTORE.serialize_cdr(msg, conns[name].msgtype))
+
+        def feedback(fed) -> None:
+            for ns, _, state in fed:
+                write('drive_feedback', ns, joint_state(ns, *joints.feedback(state)))
+
+        feedback(loop.feed(-0.04))
         for k in range(poses):
-            ns = t0 + k * 100_000_000
-            if k % 300 == 0 or sup.report().mode == 'reached':      # next goal
-                gx, gy = truck.body.x + rng.uniform(-3, 3), truck.body.y + rng.uniform(-3, 3)
-                goal = pose(ns - 50_000_000, float(gx), float(gy), float(rng.uniform(-3, 3)))
-                write('goal_pose', ns - 50_000_000, goal)
-                q = goal.pose.orientation
-                sup.on_goal('map', (gx, gy, 0.0), (q.x, q.y, q.z, q.w))
-            x, y, theta = (float(v) for v in truck.measure())
-            msg = pose(ns, x, y, theta)
-            write('pose', ns + 1_000_000, msg)
-            q = msg.pose.orientation
-            v, delta = sup.on_pose('map', x, y, (q.x, q.y, q.z, q.w), (ns + 1_000_000) * 1e-9,
-                                   ns)
-            write('drive_command', ns + 2_000_000, t['sensor_msgs/msg/JointState'](
-                header=t['std_msgs/msg/Header'](stamp=stamp(ns), frame_id='base_link'),
-                name=['steering_joint', 'traction_joint'],
-                position=np.array([delta, math.nan]), velocity=np.array([math.nan, v / radius]),
-                effort=np.array([], dtype=float)))
-            for _ in range(10):
-                truck.step(v, delta)
+            ns = t0 + round(loop.t * 1e9)
+            if k % 300 == 0 or brain.supervisor.report().mode == 'reached':      # next goal
+                body = loop.truck.body
+                goal = (float(body.x + rng.uniform(-3, 3)), float(body.y + rng.uniform(-3, 3)),
+                        float(rng.uniform(-3, 3)))
+                write('goal_pose', ns - 50_000_000, pose(ns - 50_000_000, *goal))
+                loop.set_goal(0, goal)
+            sample = loop.sample()
+            write('pose', ns + 1_000_000, pose(ns, *(a[0] for a in sample.fixes)))
+            v, delta = float(sample.command[0][0]), float(sample.command[1][0])
+            write('drive_command', ns + 2_000_000, joint_state(
+                ns, ['steering_joint', 'traction_joint'], [delta, math.nan],
+                [math.nan, v / radius]))
+            feedback(sample.feedback)
     return poses
 
 

@@ -16,6 +16,7 @@
 from __future__ import annotations
 
 import argparse
+from dataclasses import dataclass
 import json
 import statistics
 import time
@@ -26,54 +27,42 @@ from forklift_nav.core.geometry import Pose2D, yaw_to_quaternion
 from forklift_nav.core.parameters import CONTROLLER
 from forklift_nav.core.pose_check import PoseCheck, PoseCheckConfig
 from forklift_nav.core.supervisor import Supervisor, SupervisorConfig
+from forklift_nav.sim.closed_loop import ClosedLoop, SupervisorBrain
 from forklift_nav.sim.montecarlo import throughput
 from forklift_nav.sim.plant import PlantParams, Truck
-from forklift_nav.sim.scenario import make_controller, run_scenario, sample_steps
+from forklift_nav.sim.scenario import make_controller, run_scenario
 
-Drive = list[tuple[Pose2D, list[DriveState], Pose2D | None]]
-FEEDBACK_INTERVAL = 0.04     # [s] the PLC's feedback period
+Feedback = list[tuple[int, DriveState]]          # (stamp [ns], state)
 
 
-def _stamps(k: int, j: int, period: float) -> tuple[float, float]:
-    """Feedback sample j before pose k, and pose k: their times [s] (stamps alike).
+@dataclass
+class Drive:
+    """A supervised drive as its supervisor saw it, for replays that time the core."""
 
-    Sample j was taken (j + 1) feedback intervals after pose k - 1, at k T.
-    """
-    return k * period + FEEDBACK_INTERVAL * (j + 1), (k + 1) * period
+    first_feedback: Feedback                     # the PLC's frame before the goal
+    # Each fix (its stamp [ns], the pose, the wheel odometry at it) and the frames after it.
+    samples: list[tuple[int, Pose2D, Pose2D | None, Feedback]]
 
 
 def recorded_drive() -> Drive:
-    """A supervised drive to the goal: each pose with the feedback before it, and the odometry.
+    """A supervised drive to the goal (`sim.closed_loop`), until the controller says reached.
 
     Recorded through `Supervisor`, so that both benchmarks replay what it decided: the bare
     controller is given the same wheel odometry the supervisor gave it.
     """
-    plant = PlantParams.from_config()
-    truck = Truck(plant, (3.0, 3.0, 0.0), seed=1)
     params = CONTROLLER.resolve()
-    supervisor = Supervisor(make_controller('robust'), SupervisorConfig.from_params(params))
-    supervisor.on_feedback(truck.actuators.drive_state(), 0, 0.0)
-    supervisor.on_goal('map', (0.0, 0.0, 0.0), yaw_to_quaternion(0.0))
-    period, rate = params['period'], plant.inner_rate
-    drive: Drive = []
-    samples: list[DriveState] = []
-    k = 0
-    while supervisor.controller.mode is not Mode.REACHED and k < 1000:
-        pose = Pose2D(*truck.measure())
-        t = _stamps(k, 0, period)[1]
-        odometry = supervisor.odometry.at(round(t * 1e9))
-        v, delta = supervisor.on_pose('map', pose.x, pose.y, yaw_to_quaternion(pose.theta), t,
-                                      round(t * 1e9))
-        drive.append((pose, samples, None if odometry is None else odometry.pose))
-        samples = []
-        for j in range(1, sample_steps(k, period, rate) + 1):
-            truck.step(v, delta)
-            if j % 4 == 0 and len(samples) < 3:    # 25 Hz, about 3 samples per pose
-                samples.append(truck.actuators.drive_state())
-        k += 1
-        for j, state in enumerate(samples):
-            t = _stamps(k, j, period)[0]
-            supervisor.on_feedback(state, round(t * 1e9), t)
+    brain = SupervisorBrain(Supervisor(make_controller('robust'),
+                                       SupervisorConfig.from_params(params)))
+    loop = ClosedLoop(Truck(PlantParams.from_config(), (3.0, 3.0, 0.0), seed=1), [brain],
+                      params['period'], record_feedback=True)
+    drive = Drive([(ns, state) for ns, _, state in loop.feed()], [])
+    loop.set_goal(0, (0.0, 0.0, 0.0))
+    while brain.controller.mode is not Mode.REACHED and loop.k < 1000:
+        sample = loop.sample()
+        odometry = brain.supervisor.odometry.at(sample.stamp_ns)
+        fix = Pose2D(*(axis[0] for axis in sample.fixes))
+        drive.samples.append((sample.stamp_ns, fix, None if odometry is None else odometry.pose,
+                              [(ns, state) for ns, _, state in sample.feedback]))
     return drive
 
 
@@ -84,31 +73,28 @@ def controller_step_us(drive: Drive, repeats: int = 5) -> float:
         controller = make_controller('robust')
         controller.set_goal(Pose2D(0.0, 0.0, 0.0))
         t0 = time.perf_counter()
-        for pose, _samples, odometry in drive:
+        for _stamp, pose, odometry, _feedback in drive.samples:
             controller.step(pose, None, odometry)
-        times.append((time.perf_counter() - t0) / len(drive) * 1e6)
+        times.append((time.perf_counter() - t0) / len(drive.samples) * 1e6)
     return statistics.median(times)
 
 
 def supervised_step_us(drive: Drive, repeats: int = 5) -> tuple[float, int]:
     """As `controller_step_us`, through the node's Supervisor with feedback; and its faults."""
     times, faults = [], 0
-    quaternions = [yaw_to_quaternion(pose.theta) for pose, _, _ in drive]
-    params = CONTROLLER.resolve()
-    config = SupervisorConfig.from_params(params)
-    period = params['period']
+    quaternions = [yaw_to_quaternion(pose.theta) for _, pose, _, _ in drive.samples]
+    config = SupervisorConfig.from_params(CONTROLLER.resolve())
     for _ in range(repeats):
         supervisor = Supervisor(make_controller('robust'), config)
-        supervisor.on_feedback(drive[0][1][0] if drive[0][1] else drive[1][1][0], 0, 0.0)
+        for ns, state in drive.first_feedback:
+            supervisor.on_feedback(state, ns, ns * 1e-9)
         supervisor.on_goal('map', (0.0, 0.0, 0.0), yaw_to_quaternion(0.0))
         t0 = time.perf_counter()
-        for k, ((pose, samples, _), q) in enumerate(zip(drive, quaternions, strict=True)):
-            for j, state in enumerate(samples):
-                t = _stamps(k, j, period)[0]
-                supervisor.on_feedback(state, round(t * 1e9), t)
-            t = _stamps(k, 0, period)[1]
-            supervisor.on_pose('map', pose.x, pose.y, q, t, round(t * 1e9))
-        times.append((time.perf_counter() - t0) / len(drive) * 1e6)
+        for (stamp, pose, _, feedback), q in zip(drive.samples, quaternions, strict=True):
+            supervisor.on_pose('map', pose.x, pose.y, q, stamp * 1e-9, stamp)
+            for ns, state in feedback:
+                supervisor.on_feedback(state, ns, ns * 1e-9)
+        times.append((time.perf_counter() - t0) / len(drive.samples) * 1e6)
         faults = supervisor.faults_seen
     return statistics.median(times), faults
 

@@ -41,6 +41,7 @@ from forklift_nav.core.parameters import CONTROLLER
 from forklift_nav.core.supervisor import Supervisor
 from forklift_nav.params.params_file import node_params
 from forklift_nav.ros.messages import drive_feedback_message
+from forklift_nav.sim.closed_loop import ClosedLoop, SupervisorBrain
 from forklift_nav.sim.plant import PlantParams, Truck
 
 NAMESPACE = '/truck1'
@@ -248,6 +249,17 @@ def status_message(mode: str) -> Any:
         hardware_id='', values=[kv(key='mode', value=mode)])
 
 
+class _ReportingBrain(SupervisorBrain):
+    """The supervisor's mode as the node publishes it right after each fix."""
+
+    mode = ''
+
+    def on_fix(self, *args: Any) -> tuple[float, float]:
+        command = super().on_fix(*args)
+        self.mode = self.supervisor.report().mode
+        return command
+
+
 @dataclass
 class Drive:
     """What a synthetic drive bag holds."""
@@ -271,49 +283,39 @@ def write_drive_bag(path: Path, storage: str = 'mcap', namespace: str = '',
     stamped and received when it is measured; the supervisor sees every message in bag order.
     """
     params = node_params('configuration_controller')
-    sup = Supervisor.from_params(params)
+    brain = _ReportingBrain(Supervisor.from_params(params))
     radius = float(params['truck.wheel_radius'])
-    plant = PlantParams.from_config()
-    truck = Truck(plant, (0.0, 0.0, 0.0), seed=11)
     t0 = 1_797_000_000 * 10**9 + 123_456_789
+    loop = ClosedLoop(Truck(PlantParams.from_config(), (0.0, 0.0, 0.0), seed=11), [brain], 0.1,
+                      t0_ns=t0, arrival_delay=1e-3, record_feedback=True)
     events: list[tuple[str, int, Any]] = []
     poses, commands = [], {}
     goal_ns = t0 + round(goal_at * 1e9)
     goal_sent, reached_ns, command = False, None, (0.0, 0.0)
 
-    def feedback(ns: int) -> None:
-        state = truck.actuators.drive_state()
-        events.append(('drive_feedback', ns, feedback_message(ns, state)))
-        sup.on_feedback(state, ns, ns * 1e-9)
+    def feedback(fed: list[tuple[int, int, DriveState]]) -> None:
+        events.extend(('drive_feedback', ns, feedback_message(ns, state)) for ns, _, state in fed)
 
-    feedback(t0 - 40_000_000)
-    for k in range(round(seconds / 0.1)):
-        stamp = t0 + k * 100_000_000
-        if not goal_sent and stamp > goal_ns:
+    feedback(loop.feed(-0.04))
+    for _ in range(round(seconds / loop.period)):
+        if not goal_sent and loop.t0_ns + round(loop.t * 1e9) > goal_ns:
             events.append(('goal_pose', goal_ns, pose_message(goal_ns - 500_000, *goal)))
-            sup.on_goal('map', (goal[0], goal[1], 0.0), yaw_to_quaternion(goal[2]))
+            loop.set_goal(0, goal)
             goal_sent = True
-        x, y, theta = truck.measure()
+        sample = loop.sample()
+        stamp = sample.stamp_ns
         received = stamp + 1_000_000            # the recorder's clock: 1 ms later
-        pose = pose_message(stamp, float(x), float(y), float(theta))
-        events.append(('pose', received, pose))
-        q = pose.pose.orientation
-        out = sup.on_pose('map', pose.pose.position.x, pose.pose.position.y,
-                          (q.x, q.y, q.z, q.w), received * 1e-9, stamp)   # as the node does
+        events.append(('pose', received, pose_message(stamp, *(a[0] for a in sample.fixes))))
         poses.append((received, stamp))
-        omega = out.v / radius
-        commands[stamp] = (omega, out.delta)
+        command = (float(sample.command[0][0]), float(sample.command[1][0]))
+        omega = command[0] / radius
+        commands[stamp] = (omega, command[1])
         events.append(('drive_command', received + 1_000_000,
-                       command_message(stamp, omega, out.delta)))
-        mode = sup.report().mode
-        events.append(('controller_status', received + 1_100_000, status_message(mode)))
-        if goal_sent and reached_ns is None and mode == 'reached':
+                       command_message(stamp, omega, command[1])))
+        events.append(('controller_status', received + 1_100_000, status_message(brain.mode)))
+        if goal_sent and reached_ns is None and brain.mode == 'reached':
             reached_ns = received
-        command = (out.v, out.delta)
-        for j in range(1, round(0.1 * plant.inner_rate) + 1):
-            truck.step(*command)
-            if j % 4 == 0:
-                feedback(stamp + j * 10_000_000)
+        feedback(sample.feedback)
     # A stop from the controller's timer: stamped with its own time, it answers no pose.
     end = t0 + round(seconds * 1e9)
     events.append(('drive_command', end + 2_000_000, command_message(end, 0.0, command[1])))

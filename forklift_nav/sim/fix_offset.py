@@ -1,6 +1,6 @@
 """Wrong fixes for the supervised Monte Carlo: an offset that jumps in or grows in.
 
-`FixOffset` is a `sim.montecarlo.Disturbance`: from its onset (a time, or the first sample at
+`FixOffset` is a `sim.closed_loop.Disturbance`: from its onset (a time, or the first sample at
 which the truck stands in its final approach, as a drill's `at: standing`) it adds an offset to
 each truck's fixes, grown in linearly over `ramp` seconds. The offset is given along and
 across the truck and in heading, turned into `map` by each truck's true heading at the onset,

@@ -25,13 +25,13 @@ from typing import Any
 
 from forklift_nav.core.controller import ConfigurationController, Mode
 from forklift_nav.core.controller_config import ControllerConfig
-from forklift_nav.core.geometry import Pose2D, wrap_angle
+from forklift_nav.core.geometry import wrap_angle
 from forklift_nav.core.parameters import CONTROLLER
 from forklift_nav.sim.baselines import BASELINE_LAWS
+from forklift_nav.sim.closed_loop import ClosedLoop, ControllerBrain
 from forklift_nav.sim.plant import PlantParams, Truck
 
 LAWS = ('robust', 'nominal', *BASELINE_LAWS)
-SWITCH_DEADBAND = 0.01  # [m/s] of v cos(delta): slower motion is no direction
 
 # Controller overrides for the paper's simulated truck, which has no speed or acceleration
 # limit. Our controller still plans the steering at 8 rad/s, a ramp that the PLC's PD of
@@ -103,21 +103,6 @@ def make_controller(law: str, params_file: Path | str | None = None,
     return ConfigurationController(config)
 
 
-def sample_steps(k: int, period: float, inner_rate: float) -> int:
-    """PLC cycles from outer sample k to sample k + 1.
-
-    T need not be a whole number of cycles (0.125 s at 100 Hz is 12.5): sample k falls on the
-    cycle nearest k T, so the samples are 12 and 13 cycles apart and the simulated time keeps
-    up with k T instead of losing 5 ms a sample.
-    """
-    return round((k + 1) * period * inner_rate) - round(k * period * inner_rate)
-
-
-def sample_time(k: int, period: float, inner_rate: float) -> float:
-    """The simulated time of outer sample k [s]: on the PLC cycle nearest k T."""
-    return round(k * period * inner_rate) / inner_rate
-
-
 def run_scenario(start: Sequence[float], goal: Sequence[float], *, duration: float = 60.0,
                  law: str = 'robust', noise: bool = True, noise_model: str = 'per-sample',
                  slip: bool = True, seed: int = 0, record: bool = False,
@@ -129,67 +114,40 @@ def run_scenario(start: Sequence[float], goal: Sequence[float], *, duration: flo
     controller parameters (k_v1, xy_tolerance, ...) replacing the file's.
     """
     plant = plant or PlantParams.from_config(params_file)
-    controller = make_controller(law, params_file, **overrides)
-    cfg = controller.config
-    period, rate = cfg.gains.period, plant.inner_rate
+    brain = ControllerBrain(make_controller(law, params_file, **overrides))
     sx, sy, stheta = (float(a) for a in start)
     start_pose = (sx, sy, stheta)
     truck = Truck(plant, start_pose, slip=slip, noise=noise,
                   noise_model=noise_model, seed=seed)
-    goal_pose = Pose2D(*(float(a) for a in goal))
-    controller.set_goal(goal_pose)
+    loop = ClosedLoop(truck, [brain], brain.controller.config.gains.period)
+    gx, gy, gtheta = (float(a) for a in goal)
+    goal_pose = (gx, gy, gtheta)
+    loop.set_goal(0, goal_pose)
     trace = Trace() if record else None
-    time_to_reached = time_to_within = None
-    mode_times: dict[str, float] = {}
-    path_length = 0.0
-    switches, last_sign = 0, 0
-    dt = None                            # since the last sample: none before the first
-    for k in range(round(duration / period)):
-        t = sample_time(k, period, rate)
-        measured = Pose2D(*truck.measure())
-        status = controller.step(measured, dt, Pose2D(*truck.read_odometry()))
-        if status.mode is Mode.REACHED and time_to_reached is None:
-            time_to_reached = round(t, 9)
-        v_d, delta_d = status.command
-        forward = v_d * math.cos(delta_d)
-        sign = 0 if abs(forward) < SWITCH_DEADBAND else (1 if forward > 0 else -1)
-        if sign and last_sign and sign != last_sign:
-            switches += 1
-        last_sign = sign or last_sign
+    for _ in range(round(duration / loop.period)):
+        sample = loop.sample()
         if trace is not None:
-            trace.t.append(t)
-            trace.true_pose.append(truck.pose)
-            trace.measured.append((measured.x, measured.y, measured.theta))
-            trace.v_d.append(v_d)
-            trace.delta_d.append(delta_d)
-            trace.v.append(truck.actuators.v)
-            trace.delta.append(truck.actuators.delta)
+            status = brain.status
+            trace.t.append(sample.t)
+            trace.true_pose.append(sample.true_pose)
+            trace.measured.append((sample.fixes[0][0], sample.fixes[1][0], sample.fixes[2][0]))
+            trace.v_d.append(float(sample.command[0][0]))
+            trace.delta_d.append(float(sample.command[1][0]))
+            trace.v.append(sample.wheel[0])
+            trace.delta.append(sample.wheel[1])
             trace.mode.append(status.mode.value)
             trace.nav.append(None if status.nav is None else status.nav[:3])
-        inner = sample_steps(k, period, rate)
-        dt = inner / rate
-        mode_times[status.mode.value] = mode_times.get(status.mode.value, 0.0) + dt
-        for _ in range(inner):
-            x0, y0 = truck.body.x, truck.body.y
-            truck.step(v_d, delta_d)
-            path_length += math.hypot(truck.body.x - x0, truck.body.y - y0)
-        x, y, theta = truck.pose
-        inside = (math.hypot(x - goal_pose.x, y - goal_pose.y) <= cfg.xy_tolerance
-                  and abs(wrap_angle(goal_pose.theta - theta)) <= cfg.yaw_tolerance)
-        if not inside:
-            time_to_within = None
-        elif time_to_within is None:
-            time_to_within = round(sample_time(k + 1, period, rate), 9)
     x, y, theta = truck.pose
-    final = (x, y, wrap_angle(theta))
+    time_to_reached, time_to_within = (None if math.isnan(t) else float(t)
+                                       for t in (loop.reached_at[0], loop.entered_at[0]))
     return ScenarioResult(
-        start=start_pose, goal=(goal_pose.x, goal_pose.y, goal_pose.theta), law=law,
-        final_pose=final, reached=controller.mode is Mode.REACHED,
+        start=start_pose, goal=goal_pose, law=law,
+        final_pose=(x, y, wrap_angle(theta)), reached=brain.controller.mode is Mode.REACHED,
         time_to_reached=time_to_reached, time_to_within_tolerance=time_to_within,
-        path_length=path_length, direction_switches=switches,
-        final_xy_error=math.hypot(x - goal_pose.x, y - goal_pose.y),
-        final_yaw_error=abs(wrap_angle(goal_pose.theta - theta)),
-        mode_times={mode: round(seconds, 9) for mode, seconds in mode_times.items()},
+        path_length=float(loop.path_length[0]),
+        direction_switches=int(loop.direction_switches[0]),
+        final_xy_error=float(loop.xy_error[0]), final_yaw_error=float(loop.yaw_error[0]),
+        mode_times={mode: round(seconds, 9) for mode, seconds in loop.mode_times[0].items()},
         trace=trace)
 
 
