@@ -27,8 +27,8 @@ from forklift_nav.core.pose_estimate import DRIFT_PER_METRE, PoseEstimate, Z_XY
 # pass the point within AIM of the tolerance: an arc would turn the truck as it rolls, and the
 # slip of Section 5.1 (0.1 rad whenever it turns) would put O_b centimetres off what the wheels
 # measure. ON_AXIS is half the tolerance, and leaves the other half to the bound of the
-# estimate that decides after the drive (with a quarter, twice as many runs turned to face the
-# point after the laws, a second and more each); a turn aims to a quarter, so that a tight
+# estimate that decides after the drive: a narrower band sends more trucks into the turn to
+# face the point, a second and more each. A turn aims to a quarter, so that a tight
 # tolerance is confirmed in few fixes. The drive ends within DONE of the point. O_b stands
 # when it moved less than STILL over the last period. The wheel rolls only once its steering
 # command has stood STEER_SETTLE periods at the angle of the move: the PLC's PD follows with a
@@ -37,7 +37,7 @@ ON_AXIS = 0.5                # of xy_tolerance
 AIM = 0.25                   # of xy_tolerance
 # A drive along the goal's axis is taken when it ends within AXIS_SHARE of the tolerance by
 # the estimate: the rest is left for what averaging cannot see, a bias of the fixes (a
-# reflector map surveyed 1 cm off; the `bias` noise reading lost 2 of 200 runs at 1.0).
+# reflector map surveyed 1 cm off; the `bias` noise reading of `sim.plant.PoseNoise`).
 AXIS_SHARE = 0.5
 FACING = 0.02                # [rad] at most: the turn's speed there, k_theta l FACING, is low
 DONE = 5e-4                  # [m]
@@ -191,8 +191,8 @@ class FinalApproach:
     def _move(self, held: Pose2D, nav: NavigationVariables) -> None:
         """To the goal point: straight, after a turn in place to face it if it is to the side.
 
-        The laws bring the truck near the goal's axis (1.7 cm off in the median Monte Carlo
-        run, 0.09 rad off its heading): when it is within AXIS_SHARE of the tolerance of that
+        The laws bring the truck near the goal's axis (docs/results.md gives how near): when
+        it is within AXIS_SHARE of the tolerance of that
         axis, the truck turns to the goal heading first, and if the fixes of the turn confirm
         it, drives along the axis: the one turn in place it needs anyway is then the only
         one. Otherwise the turn goes on to face the goal point.

@@ -5,7 +5,7 @@ range or choices, description and whether it is read-only at run time. From it c
 (`forklift_nav.ros.parameters`) the ROS parameter declarations with their descriptors, the
 values the plain-Python tools (scenario runner, replay, emulators) use, the check of the
 shipped params file (`config/forklift_nav.yaml`) and the parameter tables of the docs
-(`scripts/param_docs.py`). No ROS here.
+(`forklift_nav/tools/param_docs.py`). No ROS here.
 """
 from __future__ import annotations
 
