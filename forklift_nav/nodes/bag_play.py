@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Sequence
-import math
 from pathlib import Path
 import signal
 import sys
@@ -46,7 +45,7 @@ from rosgraph_msgs.msg import Clock
 from forklift_nav.bags import BagError, message_class, open_bag, playback_qos, read_messages
 from forklift_nav.ros.node_main import init, split_ros_args
 from forklift_nav.ros.qos import to_ros_qos
-from forklift_nav.tools.cli import OneLineParser
+from forklift_nav.tools.cli import not_negative, OneLineParser, positive
 
 CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)  # rclcpp ClockQoS
 DEFAULT_CLOCK_HZ = 40.0      # ros2 bag play --clock without a rate
@@ -170,33 +169,19 @@ class Player:
 
 # --- command line ------------------------------------------------------------------------
 
-def _positive(text: str) -> float:
-    value = float(text)
-    if not (math.isfinite(value) and value > 0.0):
-        raise argparse.ArgumentTypeError(f'must be a positive number: {text}')
-    return value
-
-
-def _not_negative(text: str) -> float:
-    value = float(text)
-    if not (math.isfinite(value) and value >= 0.0):
-        raise argparse.ArgumentTypeError(f'must be a number >= 0: {text}')
-    return value
-
-
 def build_parser() -> argparse.ArgumentParser:
     """The command line of `bag_play` (ROS arguments go after `--ros-args`)."""
     parser = OneLineParser(prog='bag_play', epilog='ROS arguments go last: --ros-args ...',
                      description="Publish a rosbag2's messages on their topics with the "
                                  'original timing (what ros2 bag play does).')
     parser.add_argument('bag', type=Path, help='bag directory (or one .mcap/.db3 file)')
-    parser.add_argument('-r', '--rate', type=_positive, default=1.0,
+    parser.add_argument('-r', '--rate', type=positive, default=1.0,
                         help='playback speed factor (default 1)')
     parser.add_argument('-l', '--loop', action='store_true', help='play again and again')
     parser.add_argument('--topics', nargs='+', metavar='T', help='play only these topics')
-    parser.add_argument('--start-offset', type=_not_negative, default=0.0, metavar='S',
+    parser.add_argument('--start-offset', type=not_negative, default=0.0, metavar='S',
                         help='start S seconds into the bag')
-    parser.add_argument('--clock', type=_positive, nargs='?', const=DEFAULT_CLOCK_HZ,
+    parser.add_argument('--clock', type=positive, nargs='?', const=DEFAULT_CLOCK_HZ,
                         metavar='HZ', help='publish /clock from the bag time '
                                            f'(default {DEFAULT_CLOCK_HZ:g} Hz)')
     parser.add_argument('--wait-for-subscribers', action='store_true',

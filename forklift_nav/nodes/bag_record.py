@@ -28,7 +28,6 @@ import argparse
 from collections.abc import Callable, Sequence
 import contextlib
 from datetime import datetime
-import math
 from pathlib import Path
 import shutil
 import sys
@@ -50,7 +49,7 @@ from forklift_nav.bags import (
 )
 from forklift_nav.ros.node_main import run_node, split_ros_args
 from forklift_nav.ros.qos import to_bag_qos, to_ros_qos
-from forklift_nav.tools.cli import OneLineParser
+from forklift_nav.tools.cli import OneLineParser, positive
 
 DEFAULT_TOPICS = ('pose', 'goal_pose', 'drive_command', 'drive_feedback', 'odom', 'sim/true_pose',
                   'controller_status', '/diagnostics')
@@ -163,13 +162,6 @@ class Recorder(Node):
 
 # --- command line ------------------------------------------------------------------------
 
-def _seconds(text: str) -> float:
-    value = float(text)
-    if not (math.isfinite(value) and value > 0.0):
-        raise argparse.ArgumentTypeError(f'must be a positive number of seconds: {text}')
-    return value
-
-
 def build_parser() -> argparse.ArgumentParser:
     """The command line of `bag_record` (ROS arguments go after `--ros-args`)."""
     parser = OneLineParser(prog='bag_record', epilog='ROS arguments go last: --ros-args ...',
@@ -180,7 +172,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--topics', nargs='+', metavar='T', default=list(DEFAULT_TOPICS),
                         help=f"topics to record (default: {' '.join(DEFAULT_TOPICS)})")
     parser.add_argument('--storage', choices=list(STORAGES), default='mcap')
-    parser.add_argument('--duration', type=_seconds, metavar='S',
+    parser.add_argument('--duration', type=positive, metavar='S',
                         help='stop after S seconds')
     parser.add_argument('--recover', type=Path, metavar='DIR',
                         help='rebuild the bag DIR whose recorder was killed, and exit')

@@ -36,6 +36,25 @@ def positive(text: str) -> float:
     return value
 
 
+def not_negative(text: str) -> float:
+    """An argparse type: a finite number >= 0."""
+    value = finite(text)
+    if value < 0.0:
+        raise argparse.ArgumentTypeError(f'must be >= 0: {text}')
+    return value
+
+
+def count(text: str) -> int:
+    """An argparse type: a whole number >= 0 (a seed, a number of runs)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'not an integer: {text}') from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f'must be >= 0: {text}')
+    return value
+
+
 def whole_number(low: int, high: int, what: str) -> Callable[[str], int]:
     """An argparse type: a whole number of `what` from `low` to `high`."""
     def parse(text: str) -> int:

@@ -30,7 +30,7 @@ from forklift_nav.core.parameters import CONTROLLER
 from forklift_nav.sim.parameters import NOISE_MODELS, PLANT_SIMULATOR
 from forklift_nav.sim.plant import PlantParams
 from forklift_nav.sim.scenario import LAWS, make_controller, run_scenario, summary
-from forklift_nav.tools.cli import finite, OneLineParser, positive
+from forklift_nav.tools.cli import count, finite, OneLineParser, positive
 
 MAX_DURATION = 3600.0   # [s] of simulated time; a run of an hour takes minutes already
 GAINS = {'k-v1': 'k_v1 [1/s] of (44)', 'k-v2': 'k_v2 [1/s] of (45), 2 k_v1 < k_v2 < 1/T',
@@ -43,16 +43,6 @@ def _duration(text: str) -> float:
     value = positive(text)
     if value > MAX_DURATION:
         raise argparse.ArgumentTypeError(f'at most {MAX_DURATION:g} s: {text}')
-    return value
-
-
-def _seed(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'not an integer: {text}') from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f'must be >= 0: {text}')
     return value
 
 
@@ -78,7 +68,7 @@ def build_parser() -> argparse.ArgumentParser:
                              "offset per run from the seed, which reproduces the paper's "
                              "figures (default: the params file's noise_model, per-sample)")
     parser.add_argument('--no-slip', action='store_true', help='no slip angle at O_b')
-    parser.add_argument('--seed', type=_seed, default=0, metavar='N',
+    parser.add_argument('--seed', type=count, default=0, metavar='N',
                         help='seed (>= 0) of the NAV200 noise (default 0)')
     for flag, meaning in GAINS.items():
         parser.add_argument(f'--{flag}', type=positive, default=None, metavar='K',
