@@ -27,13 +27,12 @@ import math
 import random
 import threading
 import time
-from typing import Self
 
 from forklift_nav import nav200
 from forklift_nav.core.geometry import Pose2D, wrap_angle
 from forklift_nav.nav200 import CorruptFrame, Position, Telegram
 from forklift_nav.nav200.offset_ramp import OffsetRamp
-from forklift_nav.ports.pty_device import PtyDevice
+from forklift_nav.ports.pty_device import PtyServer
 
 PoseSource = Callable[[], Sequence[float]]
 
@@ -86,7 +85,7 @@ class _Fault:
     any_reply: bool
 
 
-class Nav200Emulator:
+class Nav200Emulator(PtyServer):
     """A NAV200 on a pty; `path` is the port a driver opens. Serves in a background thread.
 
     `mount` is the scanner head's (x, y, yaw) in the truck frame at O_b, as the driver's
@@ -132,13 +131,10 @@ class Nav200Emulator:
         self.serial_number = serial_number
         self._log = log
         self._rng = random.Random(seed)
-        self._device = PtyDevice(link_path)
+        super().__init__(link_path, 'nav200-emulator')
         self._parser = nav200.StreamParser()
         self._faults: deque[_Fault] = deque()
         self._fault_lock = threading.Lock()
-        self._commands: deque[tuple[Callable[[], None], threading.Event]] = deque()
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
         self._epoch = time.monotonic()
         self.mode = 'S'  # power-on mode: probably standby (uncertain)
         self.layer = min(self.layers) if self.layers else 0
@@ -151,46 +147,6 @@ class Nav200Emulator:
         self.bad_requests = 0
         self.source_errors = 0
         self.last_source_error = ''
-
-    # -- lifecycle ------------------------------------------------------------------------
-
-    @property
-    def path(self) -> str:
-        """The port a driver opens (the symlink if one was asked for)."""
-        return self._device.path
-
-    @property
-    def pty_name(self) -> str:
-        """The pty's own name (/dev/pts/N), where the symlink points."""
-        return self._device.slave_name
-
-    @property
-    def is_present(self) -> bool:
-        """False while unplugged."""
-        return self._device.is_present
-
-    def start(self) -> Self:
-        """Start serving in a background thread."""
-        if self._stop.is_set():
-            raise RuntimeError('a stopped emulator cannot be restarted')
-        if self._thread is None:
-            self._thread = threading.Thread(target=self._serve, name='nav200-emulator',
-                                            daemon=True)
-            self._thread.start()
-        return self
-
-    def stop(self) -> None:
-        """Stop serving and release the pty and the symlink (for good)."""
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=5.0)
-        self._device.close()
-
-    def __enter__(self) -> Self:
-        return self.start()
-
-    def __exit__(self, *exc: object) -> None:
-        self.stop()
 
     # -- fault injection ------------------------------------------------------------------
 
@@ -238,33 +194,22 @@ class Nav200Emulator:
         self._parser.reset()
 
     def _call(self, action: Callable[[], None]) -> None:
-        # The serving thread owns the pty's file descriptors; closing them under its select()
-        # would race, so it runs the action between two reads.
-        thread = self._thread
-        if thread is None or not thread.is_alive():
-            action()
-            return
-        done = threading.Event()
-        self._commands.append((action, done))
-        if not done.wait(timeout=5.0):
+        # Closing the pty's descriptors under the serving thread's select() would race.
+        if not self._worker.call(action, timeout=5.0):
             raise RuntimeError('the emulator thread did not respond')
 
     # -- serving --------------------------------------------------------------------------
 
     def _serve(self) -> None:
-        while not self._stop.is_set():
-            while self._commands:
-                action, done = self._commands.popleft()
-                action()
-                done.set()
-            if not self._device.is_present:
-                self._stop.wait(0.02)
-                continue
-            data = self._device.read(0.05)
+        worker = self._worker
+        while not worker.stopping:
+            worker.run_calls()
+            data = self._device.read(1.0, worker.wake_fd)  # a call or `stop` wakes it
+            worker.drain()
             if not data:
                 continue
             for item in self._parser.feed(data):
-                if self._stop.is_set():
+                if worker.stopping:
                     break
                 if isinstance(item, CorruptFrame):
                     self.bad_requests += 1
@@ -283,7 +228,7 @@ class Nav200Emulator:
             return
         reply = self._answer(request)
         if self.setup_delay > 0.0 and request.code in _SETUP_REQUESTS:
-            self._stop.wait(self.setup_delay)
+            self._worker.wait(self.setup_delay)
         self._send(reply, request)
 
     def _error(self, request: Telegram, codes: tuple[int, int, int]) -> Telegram:
@@ -352,7 +297,7 @@ class Nav200Emulator:
         else:
             if self.scan_period > 0.0:
                 elapsed = time.monotonic() - self._epoch
-                self._stop.wait(self.scan_period - elapsed % self.scan_period)
+                self._worker.wait(self.scan_period - elapsed % self.scan_period)
             sampled, sampled_wall = time.monotonic(), time.time()
             truck, position = self._fix(quality)
         reply = nav200.position_reply(position)
@@ -414,7 +359,7 @@ class Nav200Emulator:
         if kind == 'bad_bcc':
             raw[4 if len(raw) > nav200.MIN_LENGTH else -1] ^= 0x55
         if fault is not None and fault.kind == 'slow':
-            self._stop.wait(fault.delay)
+            self._worker.wait(fault.delay)
         if kind == 'garbage':
             garbage = self._garbage()
             self.garbage_bytes += len(garbage)
@@ -427,7 +372,7 @@ class Nav200Emulator:
                 index += step
             for piece in pieces[:-1]:
                 self._device.write(piece, _WRITE_TIMEOUT)
-                self._stop.wait(0.002)
+                self._worker.wait(0.002)
             self._device.write(pieces[-1], _WRITE_TIMEOUT)
         else:
             self._device.write(bytes(raw), _WRITE_TIMEOUT)

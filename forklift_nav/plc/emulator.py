@@ -8,7 +8,7 @@ can inject faults. The speed set point reaches the PD loop through the drive's r
 chain (category 0, in hardware) bypasses it. `on_step(v_mean, delta_mean, h)` is called after
 every actuator step, so a plant simulator can move the truck body in lock-step.
 
-    python -m forklift_nav.plc.emulator --link /tmp/plc     # then point the bridge at /tmp/plc
+    python -m forklift_nav.plc_emulator --link /tmp/plc     # then point the bridge at /tmp/plc
 """
 from __future__ import annotations
 
@@ -46,7 +46,7 @@ from forklift_nav.plc.protocol import (
     wrap_int32,
 )
 from forklift_nav.plc.ramp import A_STOP
-from forklift_nav.ports.pty_device import PtyDevice
+from forklift_nav.ports.pty_device import PtyServer
 from forklift_nav.sim.plant import Actuators, PlantParams
 
 StepHook = Callable[[float, float, float], None]
@@ -81,7 +81,7 @@ class PlcConfig:
                    float(p['limits.fault_deceleration']))
 
 
-class PlcEmulator:
+class PlcEmulator(PtyServer):
     """The PLC of docs/plc-protocol.md behind a pty; `path` is the port the bridge opens.
 
     Use as a context manager, or `start()` / `stop()` (which also releases the pty).
@@ -103,12 +103,9 @@ class PlcEmulator:
         self._feedback_every = max(1, round(FEEDBACK_PERIOD / self.cycle))
         self._v_max_q = round(self.config.v_max * SPEED_SCALE)
         self._delta_max_q = round(self.config.delta_max * ANGLE_SCALE)
-        self._pty = PtyDevice(link_path)
+        super().__init__(link_path, 'plc_emulator')
         self._parser = FrameParser([TYPE_COMMAND])
         self._lock = threading.RLock()
-        self._thread: threading.Thread | None = None
-        self._stopping = threading.Event()
-        self._requests: deque[tuple[Callable[[], None], threading.Event]] = deque()
 
         self.state = PlcState.DISABLED
         self.fault = Fault.NONE
@@ -135,33 +132,6 @@ class PlcEmulator:
         self._counts = {'cycles': 0, 'overruns': 0, 'accepted': 0, 'refused': 0,
                         'watchdog_trips': 0, 'crc_burst_trips': 0, 'estop_trips': 0,
                         'fault_trips': 0, 'feedback_sent': 0, 'feedback_dropped': 0}
-
-    # -- lifecycle ----------------------------------------------------------------------
-
-    @property
-    def path(self) -> str:
-        """The port name the bridge opens."""
-        return self._pty.path
-
-    def start(self) -> PlcEmulator:
-        """Run the PLC in its own thread, in real time."""
-        if self._thread is None:
-            self._thread = threading.Thread(target=self._run, name='plc_emulator', daemon=True)
-            self._thread.start()
-        return self
-
-    def stop(self) -> None:
-        """Stop the thread and release the pty."""
-        self._stopping.set()
-        if self._thread is not None:
-            self._thread.join(timeout=5.0)
-        self._pty.close()
-
-    def __enter__(self) -> PlcEmulator:
-        return self.start()
-
-    def __exit__(self, *exc: object) -> None:
-        self.stop()
 
     # -- fault injection and inputs -------------------------------------------------------
 
@@ -202,14 +172,14 @@ class PlcEmulator:
 
     def unplug(self) -> None:
         """Unplug the serial cable (the pty disappears)."""
-        self._in_thread(self._pty.unplug)
+        self._worker.call(self._device.unplug, timeout=2.0)
 
     def replug(self) -> None:
         """Plug it back in (a new pty behind the same link path)."""
         def plug() -> None:
-            self._pty.replug()
+            self._device.replug()
             self._parser.reset()
-        self._in_thread(plug)
+        self._worker.call(plug, timeout=2.0)
 
     # -- observation --------------------------------------------------------------------
 
@@ -234,34 +204,20 @@ class PlcEmulator:
 
     # -- the PLC ------------------------------------------------------------------------
 
-    def _in_thread(self, action: Callable[[], None]) -> None:
-        """Run `action` in the PLC thread (it owns the pty's file descriptors)."""
-        if self._thread is None or not self._thread.is_alive():
-            action()
-            return
-        done = threading.Event()
-        self._requests.append((action, done))
-        done.wait(timeout=2.0)
-
-    def _run(self) -> None:
+    def _serve(self) -> None:
+        worker = self._worker
         next_tick = time.monotonic()
-        while not self._stopping.is_set():
-            while self._requests:
-                action, done = self._requests.popleft()
-                action()
-                done.set()
-            timeout = max(0.0, next_tick - time.monotonic())
-            if self._pty.is_present:
-                data = self._pty.read(timeout)
-                if data:
-                    self._receive(data, time.monotonic())
-            else:
-                self._stopping.wait(timeout)
+        while not worker.stopping:
+            worker.run_calls()
+            data = self._device.read(max(0.0, next_tick - time.monotonic()), worker.wake_fd)
+            worker.drain()
+            if data:
+                self._receive(data, time.monotonic())
             now = time.monotonic()
-            if self._pty.is_present and now - next_tick > self.cycle:
+            if self._device.is_present and now - next_tick > self.cycle:
                 # Held up (a loaded machine): take the frames that came meanwhile before the
                 # cycles are caught up, or the watchdog would judge those cycles without them.
-                late = self._pty.read(0.0)
+                late = self._device.read(0.0)
                 if late:
                     self._receive(late, now)
             if now - next_tick > 1.0:                  # far behind (machine stalled): resync
@@ -365,7 +321,7 @@ class PlcEmulator:
             if self.on_step is not None:
                 self.on_step(v_mean, delta_mean, self.cycle)
             if self._garbage:
-                self._pty.write(bytes(self._garbage), timeout=0.0)
+                self._device.write(bytes(self._garbage), timeout=0.0)
                 self._garbage.clear()
             if self._counts['cycles'] % self._feedback_every == 0 and not self._silent:
                 self._send_feedback()
@@ -401,7 +357,7 @@ class PlcEmulator:
             self._bad_crc -= 1
             frame = frame[:-1] + bytes((frame[-1] ^ 0xFF,))
         # Nobody listening fills the pty; a UART would just send, so never wait for a reader.
-        if self._pty.write(frame, timeout=0.0):
+        if self._device.write(frame, timeout=0.0):
             self._counts['feedback_sent'] += 1
         else:
             self._counts['feedback_dropped'] += 1
@@ -422,7 +378,7 @@ def main(argv: list[str] | None = None) -> None:
                         help='symlink to the pty, for the bridge\'s port (default /tmp/plc)')
     args = parser.parse_args(argv)
     with PlcEmulator(link_path=args.link) as plc:
-        print(f'PLC emulator on {plc.path} -> {plc._pty.slave_name}', flush=True)
+        print(f'PLC emulator on {plc.path} -> {plc.pty_name}', flush=True)
         try:
             while True:
                 time.sleep(1.0)

@@ -2,7 +2,8 @@
 
 A `PtyDevice` holds the master end; drivers open the slave end (or a stable symlink to it)
 exactly as they would open `/dev/ttyUSB0`. `unplug()` and `replug()` play a USB adapter
-being pulled and plugged back in.
+being pulled and plugged back in. A `PtyServer` is an emulator's frame: its `PtyDevice`
+served by one `ports.worker.Worker` thread, with the start/stop of both.
 """
 from __future__ import annotations
 
@@ -11,6 +12,9 @@ import select
 import termios
 import time
 import tty
+from typing import Self
+
+from forklift_nav.ports.worker import Worker
 
 
 class PtyDevice:
@@ -49,15 +53,20 @@ class PtyDevice:
             os.symlink(self.slave_name, tmp)
             os.replace(tmp, self.link_path)
 
-    def read(self, timeout: float) -> bytes:
-        """Bytes the driver wrote, waiting up to `timeout` s for the first (b'' if none)."""
-        if self._master is None:
-            return b''
-        readable, _, _ = select.select([self._master], [], [], timeout)
-        if not readable:
+    def read(self, timeout: float, wake_fd: int | None = None) -> bytes:
+        """Bytes the driver wrote, waiting up to `timeout` s for the first (b'' if none).
+
+        While unplugged the call just waits, so that a loop keeps its pace. `wake_fd` (a
+        `ports.worker.Worker.wake_fd`) ends the wait early when it turns readable; the caller
+        drains it.
+        """
+        master = self._master
+        fds = ([] if master is None else [master]) + ([] if wake_fd is None else [wake_fd])
+        readable, _, _ = select.select(fds, [], [], timeout)
+        if master is None or master not in readable:
             return b''
         try:
-            return os.read(self._master, 4096)
+            return os.read(master, 4096)
         except (BlockingIOError, OSError):
             return b''
 
@@ -109,3 +118,53 @@ class PtyDevice:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+class PtyServer:
+    """A `PtyDevice` (`_device`) served by `_serve` in a `Worker` thread (`_worker`).
+
+    `_serve` loops until `_worker.stopping`: it runs `_worker.run_calls()`, reads with
+    `_device.read(timeout, _worker.wake_fd)` and drains the wake-up. The thread owns the pty's
+    descriptors, so unplugging goes through `_worker.call` (closing them under its `select`
+    would race).
+    """
+
+    def __init__(self, link_path: str | None, name: str) -> None:
+        self._device = PtyDevice(link_path)
+        self._worker = Worker(self._serve, name)
+
+    @property
+    def path(self) -> str:
+        """The port a driver opens (the symlink if one was asked for)."""
+        return self._device.path
+
+    @property
+    def pty_name(self) -> str:
+        """The pty's own name (/dev/pts/N), where the symlink points."""
+        return self._device.slave_name
+
+    @property
+    def is_present(self) -> bool:
+        """False while unplugged."""
+        return self._device.is_present
+
+    def start(self) -> Self:
+        """Start serving in the background thread."""
+        if self._worker.stopping:
+            raise RuntimeError('a stopped emulator cannot be restarted')
+        self._worker.start()
+        return self
+
+    def stop(self) -> None:
+        """Stop serving and release the pty and the symlink (for good)."""
+        self._worker.stop()
+        self._device.close()
+
+    def __enter__(self) -> Self:
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+    def _serve(self) -> None:
+        raise NotImplementedError
