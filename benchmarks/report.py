@@ -68,6 +68,23 @@ FIGURES = (
                      f"{controller_cpu(r):.1f} %)",
            lambda r: r['latency']['p99_ms'] <= 5 and r['cpu_total_percent'] <= 10,
            'p99 <= 5 ms, CPU <= 10 %'),
+    Figure('the same, a stranger joining and leaving every 2 s', 'graph_latency_join',
+           lambda r: f"p50 {r['latency']['p50_ms']:.2f} ms, p99 {r['latency']['p99_ms']:.2f} ms;"
+                     f" longest publish {longest_publish(r):.1f} ms",
+           lambda r: r['latency']['p99_ms'] <= 10 and longest_publish(r) < 20,
+           'p99 <= 10 ms, publishes < 20 ms'),
+    Figure('the same, 2 busy processes on the 2 cores', 'graph_latency_cpu',
+           lambda r: f"p50 {r['latency']['p50_ms']:.2f} ms, p99 {r['latency']['p99_ms']:.2f} ms;"
+                     f" longest publish {longest_publish(r):.1f} ms",
+           lambda r: True, 'reported'),
+    Figure('the main job (bringup, (3, 3, 0) to the origin), runs in a row', 'main_job',
+           lambda r: runs_summary(r['main_job']),
+           lambda r: r['main_job']['fault_stops'] == 0
+           and r['main_job']['reached'] == r['main_job']['runs'], 'all reached, no fault stop'),
+    Figure('three graphs on one domain, the third 5 s after the first two', 'main_job',
+           lambda r: runs_summary(r['three_graphs']),
+           lambda r: r['three_graphs']['fault_stops'] == 0
+           and r['three_graphs']['reached'] == 3, 'all reached, no fault stop'),
     Figure('offline replay of a bag through the controller', 'bags',
            lambda r: f"{r['replay']['poses_per_second']:.0f} poses/s",
            lambda r: r['replay']['poses_per_second'] >= 20000, '>= 20 000 poses/s'),
@@ -85,12 +102,27 @@ def controller_cpu(report: Report) -> float:
                      if 'configuration_controller' in k))
 
 
+def longest_publish(report: Report) -> float:
+    """[ms] the longest publish of pose or drive_feedback in any node of the graph."""
+    return max((p['longest_ms'] for p in report['publishes'].values()), default=float('nan'))
+
+
+def runs_summary(runs: Report) -> str:
+    """'N of M reached (a-b s), K fault stops'."""
+    times = runs['reached_after_s']
+    span = f' ({min(times):.1f}-{max(times):.1f} s)' if times else ''
+    return f"{runs['reached']} of {runs['runs']} reached{span}, {runs['fault_stops']} fault stops"
+
+
 def commands(duration: float) -> dict[str, list[str]]:
     """The command line of each benchmark, as run here."""
     seconds = ['--duration', f'{duration:g}']
     return {'core_speed': ['core_speed.py'], 'nav200_latency': ['nav200_latency.py', *seconds],
             'plc_latency': ['plc_latency.py', *seconds],
-            'graph_latency': ['graph_latency.py', *seconds], 'bags': ['bags.py', *seconds]}
+            'graph_latency': ['graph_latency.py', *seconds],
+            'graph_latency_join': ['graph_latency.py', *seconds, '--join'],
+            'graph_latency_cpu': ['graph_latency.py', *seconds, '--cpu-load', '2'],
+            'main_job': ['main_job.py', '--runs', '10'], 'bags': ['bags.py', *seconds]}
 
 
 def run(args: list[str]) -> Report:
