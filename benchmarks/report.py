@@ -53,6 +53,25 @@ FIGURES = (
     Figure('Monte Carlo, 500 trucks in one batch (best of 3)', 'core_speed',
            lambda r: f"{r['batch_truck_seconds_per_second']:.0f} truck-s/s",
            lambda r: r['batch_truck_seconds_per_second'] >= 20000, '>= 20 000 truck-s/s'),
+    Figure('docking, 200 pairs: ours / graceful (median, common cases)', 'docking_speed',
+           lambda r: f"{r['median_ours_over_graceful']:.2f} ({r['ours_docked']} and "
+                     f"{r['graceful_docked']} of {r['cases']} docked)",
+           lambda r: r['median_ours_over_graceful'] <= 0.85
+           and r['ours_docked'] == r['cases'], '<= 0.85, all docked'),
+    Figure('docking, 200 pairs: t / lower bound', 'docking_speed',
+           lambda r: f"median {r['median_over_bound']:.2f}, p90 {r['p90_over_bound']:.2f}",
+           lambda r: r['median_over_bound'] <= 2.2, 'median <= 2.2'),
+    Figure('docking at 5 mm / 2 mrad: time_to_reached against 2 cm / 10 mrad', 'docking_speed',
+           lambda r: f"{r['tight_median_time_to_reached'] / r['median_time_to_reached']:.2f} x "
+                     f"({r['tight_reached']} reached)",
+           lambda r: r['tight_median_time_to_reached'] <= 1.3 * r['median_time_to_reached']
+           and r['tight_reached'] == r['cases'], '<= 1.3 x, all reached'),
+    Figure('everyday moves: 1 m back, turn by pi, 5 cm sideways', 'docking_speed',
+           lambda r: ', '.join(f"{m['time_to_reached']:.1f} s" for m in r['everyday'].values()),
+           lambda r: all(m['time_to_reached'] is not None
+                         and m['time_to_reached'] <= m['target']
+                         for m in r['everyday'].values()),
+           '3.0 s, 6.3 s, 8 s'),
     Figure('NAV200 driver: reply on the pty -> PoseStamped in another process', 'nav200_latency',
            lambda r: f"p50 {r['latency_ms']['p50']:.2f} ms, p99 {r['latency_ms']['p99']:.2f} ms;"
                      f" CPU {r['driver_cpu_percent_of_one_core']:.1f} %",
@@ -117,7 +136,8 @@ def runs_summary(runs: Report) -> str:
 def commands(duration: float) -> dict[str, list[str]]:
     """The command line of each benchmark, as run here."""
     seconds = ['--duration', f'{duration:g}']
-    return {'core_speed': ['core_speed.py'], 'nav200_latency': ['nav200_latency.py', *seconds],
+    return {'core_speed': ['core_speed.py'], 'docking_speed': ['docking_speed.py'],
+            'nav200_latency': ['nav200_latency.py', *seconds],
             'plc_latency': ['plc_latency.py', *seconds],
             'graph_latency': ['graph_latency.py', *seconds],
             'graph_latency_join': ['graph_latency.py', *seconds, '--join'],
