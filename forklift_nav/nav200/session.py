@@ -229,10 +229,14 @@ class Nav200Session:
         self._announce()
 
     def _wait_tick(self, period: float) -> bool:
-        """Wait for the next poll slot; False if stopped. A late slot restarts the schedule."""
-        delay = self._next_tick - self._clock()
-        if delay > 0.0 and self._worker.wait(delay):
-            return False
+        """Wait for the next poll slot; False if stopped. A late slot restarts the schedule.
+
+        The slot has come when the clock says so: it is read again after each wait, since an
+        injected clock need not run at the pace of the wait (a test's stands still).
+        """
+        while (delay := self._next_tick - self._clock()) > 0.0:
+            if self._worker.wait(delay):
+                return False
         now = self._clock()
         late = now - self._next_tick >= period
         self._next_tick = now + period if late else self._next_tick + period

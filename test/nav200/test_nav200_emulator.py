@@ -1,4 +1,8 @@
-"""The NAV200 emulator over a real pseudo-terminal, spoken to with pyserial like a driver would."""
+"""The NAV200 emulator over a real pseudo-terminal, spoken to with pyserial like a driver would.
+
+The emulator's delays (a slow reply, `setup_delay`, `scan_period`) are wall-clock time by
+design: they are measured on it, where a test checks them.
+"""
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
@@ -9,11 +13,12 @@ import time
 from process_harness import Processes
 import pytest
 import serial
+from waiting import wait_until
 
 from forklift_nav import nav200
 from forklift_nav.core.geometry import Pose2D, wrap_angle
 from forklift_nav.nav200 import CorruptFrame, StreamParser, Telegram
-from forklift_nav.nav200.emulator import Nav200Emulator
+from forklift_nav.nav200.emulator import Nav200Emulator, SentPosition
 
 TRUCK = (12.0, -3.5, 0.75)
 
@@ -28,15 +33,17 @@ class Client:
     def send(self, data: bytes | Telegram) -> None:
         self.port.write(data.encode() if isinstance(data, Telegram) else data)
 
-    def receive(self, timeout: float = 2.0) -> list[Telegram | CorruptFrame]:
-        """Everything framed until the first telegram (or BCC failure) arrives, or timeout."""
-        deadline = time.monotonic() + timeout
+    def receive(self, timeout: float = 5.0) -> list[Telegram | CorruptFrame]:
+        """Everything framed until the first telegram (or BCC failure) has arrived."""
         items: list[Telegram | CorruptFrame] = []
-        while not items and time.monotonic() < deadline:
-            items += self.parser.feed(self.port.read(64))
+
+        def read() -> None:   # what is there, or the first byte to come (the port's 50 ms)
+            items.extend(self.parser.feed(self.port.read(max(1, self.port.in_waiting))))
+
+        wait_until(lambda: items, 'a reply', timeout, step=read)
         return items
 
-    def ask(self, request: bytes | Telegram, timeout: float = 2.0) -> Telegram:
+    def ask(self, request: bytes | Telegram, timeout: float = 5.0) -> Telegram:
         self.send(request)
         items = self.receive(timeout)
         assert len(items) == 1 and isinstance(items[0], Telegram), items
@@ -61,6 +68,12 @@ def make(tmp_path) -> Iterator[Callable[..., tuple[Nav200Emulator, Client]]]:
             client.port.close()
         emulator.stop()
         assert not os.path.lexists(emulator.path)
+
+
+def _recorded(emulator: Nav200Emulator, count: int) -> list[SentPosition]:
+    """The position replies, once the emulator has noted `count` (it does after sending)."""
+    wait_until(lambda: len(emulator.sent_positions) >= count, f'{count} replies noted')
+    return list(emulator.sent_positions)
 
 
 def _positioning(client: Client) -> None:
@@ -119,7 +132,7 @@ def test_position_reports_the_scanner_head_through_the_mount(make) -> None:
     assert (position.x, position.y) == pytest.approx((head.x, head.y), abs=0.0005)
     assert wrap_angle(position.theta - (TRUCK[2] + mount[2])) == pytest.approx(0, abs=1e-4)
     assert (position.quality, position.reflectors) == (88, 5)
-    sent = emulator.sent_positions[-1]
+    sent = _recorded(emulator, 1)[-1]
     assert sent.intact and sent.truck == Pose2D(*TRUCK) and sent.request == 'PP'
 
 
@@ -147,7 +160,7 @@ def test_an_offset_is_added_in_the_layer_frame_to_what_it_reports(make) -> None:
     head = nav200.scanner_pose(Pose2D(*TRUCK), Pose2D(*mount))
     assert (position.x, position.y) == pytest.approx((head.x + 1.0, head.y - 0.25), abs=0.0005)
     assert wrap_angle(position.theta - head.theta - 3.0) == pytest.approx(0, abs=1e-4)
-    assert emulator.sent_positions[-1].truck == Pose2D(*TRUCK)     # the truth is untouched
+    assert _recorded(emulator, 1)[-1].truck == Pose2D(*TRUCK)     # the truth is untouched
     emulator.offset.target = Pose2D(0.0, 0.0, 0.0)
     position = nav200.decode_position(client.ask(nav200.get_position()))
     assert (position.x, position.y) == pytest.approx((head.x, head.y), abs=0.0005)
@@ -182,9 +195,7 @@ def test_faults_on_position_replies(make) -> None:
         client.send(pp)
         items = client.receive()
         while not any(isinstance(i, Telegram) and i.code == 'PP' for i in items):
-            more = client.receive()
-            assert more, 'the reply after the garbage never came'
-            items += more
+            items += client.receive()   # the reply after the garbage
     assert emulator.garbage_bytes > 0
 
     emulator.inject('split', count=2)
@@ -198,7 +209,8 @@ def test_faults_on_position_replies(make) -> None:
 
     emulator.inject('drop')
     client.send(pp)
-    assert client.receive(timeout=0.3) == []
+    # The emulator answers in order: had the dropped request had a reply, it would come first.
+    assert client.ask(nav200.select_layer(0)) == nav200.select_layer(0)
     assert client.ask(pp).code == 'PP'
 
     emulator.inject('slow', delay=0.4)
@@ -215,13 +227,14 @@ def test_faults_on_position_replies(make) -> None:
     assert nav200.decode_position(client.ask(pp)).quality == 95
     assert emulator.pending_faults == 0
 
-    kinds = [s.fault for s in emulator.sent_positions]
+    sent = _recorded(emulator, 12)
+    kinds = [s.fault for s in sent]
     assert kinds == ['garbage'] * 3 + ['split'] * 2 + ['bad_bcc', 'drop', None, 'slow',
                                                        'error', 'quality', None]
     # Late, corrupted, missing or invalid replies are nothing a driver may publish.
-    assert [s.intact for s in emulator.sent_positions] == [True] * 5 + [
+    assert [s.intact for s in sent] == [True] * 5 + [
         False, False, True, False, False, False, True]
-    slow = emulator.sent_positions[-4]
+    slow = sent[-4]
     assert slow.written - slow.sampled >= 0.4  # sampled on time, delivered late
 
 
@@ -285,7 +298,7 @@ def test_scan_period_answers_at_scan_boundaries(make) -> None:
     client.send(nav200.get_position().encode() * 2)
     assert client.receive()[0].code == 'PP'
     assert client.receive()[0].code == 'PP'
-    first, second = list(emulator.sent_positions)
+    first, second = _recorded(emulator, 2)
     assert second.sampled - first.sampled >= 0.15
 
 
@@ -298,12 +311,14 @@ def test_latest_answers_at_once_with_the_fix_of_the_current_revolution(make) -> 
     start = time.monotonic()
     for _ in range(3):
         replies.append(nav200.decode_position(client.ask(nav200.get_position())))
-    assert time.monotonic() - start < 0.3   # at once, not at the next boundary
+    # At once, not at the next boundary: a latency, on the scan head's wall clock.
+    assert time.monotonic() - start < 0.3
     # Asked three times within one revolution (unless one just ended): repeats.
     assert len(set(replies)) <= 2
-    time.sleep(0.5)
+    last = _recorded(emulator, 3)[-1].sampled   # in the last revolution asked in
+    wait_until(lambda: time.monotonic() > last + 0.5, 'the scan head to turn on')
     assert nav200.decode_position(client.ask(nav200.get_position())) not in replies
-    sent = list(emulator.sent_positions)
+    sent = _recorded(emulator, 4)
     assert all(entry.intact for entry in sent)
 
 
