@@ -62,11 +62,12 @@ from forklift_nav.sim.parameters import PLANT_SIMULATOR
 from forklift_nav.tools.cli import OneLineParser
 from forklift_nav.tools.drill import Drill, DrillError, load_drill
 from forklift_nav.tools.drill_run import run_drill
+from forklift_nav.tools.graph_observer import Observer
 from forklift_nav.tools.graph_spec import graph
 from forklift_nav.tools.send_goal import goal_message
 from forklift_nav.tools.sros2_keystore import domain_id, enforce_environment, verify_keystore
 from forklift_nav.tools.sros2_policy import BRINGUP, enclave_path, normalize_namespace
-from forklift_nav.tools.truck_graph import Graph, new_run_dir, Observer, run_name, waiting_for
+from forklift_nav.tools.truck_graph import Graph, new_run_dir, run_name, waiting_for
 
 # What a drill may kill or pause: the graph's nodes but the truck (plant_simulator) and the
 # recorder (a restart would need a new bag).
@@ -258,15 +259,14 @@ def drive_to_goal(node: Node, graph: Graph, observer: Observer, args: argparse.N
         if stop.is_set():
             return 130, f'interrupted after {t:.1f} s'
         rclpy.spin_once(node, timeout_sec=0.05)
-        values = observer.values()
-        accepted = accepted or int(values.get('goals_accepted', 0)) > 0
+        accepted = accepted or observer.goals_accepted > 0
         if graph.dead():
             print(f'bringup: {graph.dead()} exited; logs in {graph.log_dir}', file=sys.stderr)
             return 1, f'{", ".join(graph.dead())} exited after {t:.1f} s'
         if t >= shown + PROGRESS_PERIOD:
             shown += PROGRESS_PERIOD
             print(progress(observer, args.goal), flush=True)
-        if accepted and values.get('mode') == 'reached':
+        if accepted and observer.mode == 'reached':
             return report(observer, args)
     last = observer.status.message if observer.status else None
     print(f'bringup: not reached within {args.timeout:g} s (last status: {last})',
@@ -380,11 +380,10 @@ def run_until_stopped(node: Node, graph: Graph, stop: threading.Event) -> int:
 def drill_to_goal(node: Node, graph: Graph, observer: Observer, args: argparse.Namespace,
                   drill: Drill, stop: threading.Event) -> int:
     """`run_drill` (which sends the goal); the plot of the run with `--plot`."""
-    observer.start()
     code = run_drill(node, graph, observer, args, drill, stop,
                      lambda: not waiting_for(node, graph, observer))
     if args.plot is not None and observer.trace.t:
-        reached = observer.values().get('mode') == 'reached'
+        reached = observer.mode == 'reached'
         plot(observer, args, f'drill {args.drill.name}: '
              f'{"reached" if reached else "not reached"} (exit {code})')
     return code

@@ -1,10 +1,11 @@
 """A fault drill on the simulated graph: the faults injected on time, the run recorded.
 
 `run_drill` sends the goal, injects each fault of the drill at its `at` (s after the goal) and
-undoes it after its duration, records the truth (`sim/true_odom`), the alarms and the modes,
-and ends the run once it is decided: `reached` after the last transient fault was undone, or,
-with a persistent fault, the truck standing for `STAND_HOLD` after the last onset (or a
-`reached` it must not report, or the timeout). It prints the figures of
+undoes it after its duration, records the truth (`sim/true_odom`), the alarms and the modes
+(`DrillRecorder`, which bringup's `graph_observer.Observer` hands them to, timed on its clock
+from the goal), and ends the run once it is decided: `reached` after the last transient fault
+was undone, or, with a persistent fault, the truck standing for `STAND_HOLD` after the last
+onset (or a `reached` it must not report, or the timeout). It prints the figures of
 `forklift_nav.tools.drill_figures` and writes them as JSON with `--drill-report`.
 
 How each fault is made: pose_freeze and pose_offset through plant_simulator's `drill.*`
@@ -41,7 +42,6 @@ from rcl_interfaces.srv import SetParameters, SetParametersAtomically
 import rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import qos_profile_sensor_data, QoSProfile
 from std_srvs.srv import SetBool
 
 from forklift_nav.core.geometry import quaternion_to_yaw
@@ -49,7 +49,16 @@ from forklift_nav.core.health import ERROR
 from forklift_nav.nav200.parameters import NAV200_DRIVER
 from forklift_nav.tools import graph_joiner
 from forklift_nav.tools.drill import Drill, STANDS
-from forklift_nav.tools.drill_figures import Alarm, figures, Injection, Record, Sample, table
+from forklift_nav.tools.drill_figures import (
+    Alarm,
+    figures,
+    Injection,
+    Record,
+    Sample,
+    STAND_SPEED,
+    table,
+)
+from forklift_nav.tools.graph_observer import Observer
 from forklift_nav.tools.send_goal import goal_message
 
 STAND_HOLD = 5.0        # [s] standing this long after a persistent fault ends the run
@@ -57,70 +66,52 @@ _SOURCES = ('nav200_driver', 'plc_bridge', 'configuration_controller')
 
 
 class DrillRecorder:
-    """Subscribes to what the figures need and keeps it, timed in s after `t0_ns`."""
+    """Keeps what the figures need of the messages an `Observer` hands it (`Observer.listen`).
 
-    def __init__(self, node: Node, ns: str, hardware_ids: set[str]) -> None:
-        prefix = f'{ns.rstrip("/")}/' if ns else ''
-        self.node = node
+    Times are the observer's: s after the goal, those before it negative.
+    """
+
+    def __init__(self, hardware_ids: set[str]) -> None:
         self.record = Record()
-        self.t0_ns = node.get_clock().now().nanoseconds
         self.hardware_ids = hardware_ids
-        self.status_t = -math.inf          # when the last controller_status arrived
-        self.goals_accepted = 0
-        self.mode = ''
         self.last_moving = 0.0             # when |v| was last >= STAND_SPEED
-        node.create_subscription(Odometry, f'{prefix}sim/true_odom', self._on_odom,
-                                 QoSProfile(depth=100))
-        node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 50)
-        node.create_subscription(DiagnosticStatus, f'{prefix}controller_status',
-                                 self._on_status, 10)
-        node.create_subscription(PoseStamped, f'{prefix}pose', self._on_pose,
-                                 qos_profile_sensor_data)
 
-    def now(self) -> float:
-        """Seconds since `t0_ns` (the goal, once sent), on the ROS clock."""
-        return (self.node.get_clock().now().nanoseconds - self.t0_ns) * 1e-9
-
-    def start(self) -> None:
-        """The goal goes out now: from here on times count from it (earlier ones shifted)."""
-        now_ns = self.node.get_clock().now().nanoseconds
-        shift, self.t0_ns = (now_ns - self.t0_ns) * 1e-9, now_ns
+    def shift(self, dt: float) -> None:
+        """The goal went out: the times kept move by -dt, to count from it."""
         r = self.record
-        r.odom = [replace(s, t=s.t - shift) for s in r.odom]
-        r.alarms = [replace(a, t=a.t - shift) for a in r.alarms]
-        r.poses = [t - shift for t in r.poses]
-        r.modes = [(t - shift, m) for t, m in r.modes]
-        self.status_t -= shift
-        self.last_moving -= shift
+        r.odom = [replace(s, t=s.t - dt) for s in r.odom]
+        r.alarms = [replace(a, t=a.t - dt) for a in r.alarms]
+        r.poses = [t - dt for t in r.poses]
+        r.modes = [(t - dt, m) for t, m in r.modes]
+        self.last_moving -= dt
 
-    def _on_odom(self, msg: Odometry) -> None:
+    def on_odom(self, t: float, msg: Odometry) -> None:
+        """A sample of the truth."""
         p, q, v = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist
         stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-        sample = Sample(self.now(), stamp, p.x, p.y, quaternion_to_yaw(q.x, q.y, q.z, q.w),
+        sample = Sample(t, stamp, p.x, p.y, quaternion_to_yaw(q.x, q.y, q.z, q.w),
                         v.linear.x, v.linear.y, v.angular.z)
         self.record.odom.append(sample)
-        if sample.speed >= 0.01:
+        if sample.speed >= STAND_SPEED:
             self.last_moving = sample.t
 
-    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
-        t = self.now()
+    def on_diagnostics(self, t: float, msg: DiagnosticArray) -> None:
+        """An alarm of the graph's own driver, bridge or controller (by hardware id)."""
         for status in msg.status:
             source = status.name.split(':', 1)[0]
             if (source in _SOURCES and status.hardware_id in self.hardware_ids
                     and ord(status.level) >= ERROR):
                 self.record.alarms.append(Alarm(t, source, status.message))
 
-    def _on_status(self, msg: DiagnosticStatus) -> None:
-        t = self.now()
-        values = {kv.key: kv.value for kv in msg.values}
-        self.status_t, self.mode = t, values.get('mode', '')
-        self.goals_accepted = int(values.get('goals_accepted', 0) or 0)
-        self.record.modes.append((t, self.mode))
+    def on_status(self, t: float, msg: DiagnosticStatus, values: dict[str, str]) -> None:
+        """The controller's mode, and its alarm."""
+        self.record.modes.append((t, values.get('mode', '')))
         if ord(msg.level) >= ERROR:
             self.record.alarms.append(Alarm(t, 'controller_status', msg.message))
 
-    def _on_pose(self, _msg: PoseStamped) -> None:
-        self.record.poses.append(self.now())
+    def on_pose(self, t: float, _msg: PoseStamped) -> None:
+        """When a pose arrived (the rate the driver delivers)."""
+        self.record.poses.append(t)
 
 
 class Injector:
@@ -310,7 +301,7 @@ def _wait(node: Node, condition: Callable[[], bool], stop: threading.Event,
     return True
 
 
-def run_drill(node: Node, graph: Any, observer: Any, args: argparse.Namespace, drill: Drill,
+def run_drill(node: Node, graph: Any, observer: Observer, args: argparse.Namespace, drill: Drill,
               stop: threading.Event, ready: Callable[[], bool]) -> int:
     """Drive to the goal through the drill; print (and write) the figures.
 
@@ -318,7 +309,8 @@ def run_drill(node: Node, graph: Any, observer: Any, args: argparse.Namespace, d
     fault, standing and never reached), 1 otherwise, 130 on Ctrl-C.
     """
     ns = args.namespace.rstrip('/')
-    recorder = DrillRecorder(node, ns, {*graph.links, f'{ns}/configuration_controller'})
+    recorder = DrillRecorder({*graph.links, f'{ns}/configuration_controller'})
+    observer.listen(recorder)
     injector = Injector(node, graph, args, drill)
     if not _wait(node, lambda: ready() and injector.ready(), stop, 30.0):
         if stop.is_set():
@@ -328,7 +320,7 @@ def run_drill(node: Node, graph: Any, observer: Any, args: argparse.Namespace, d
         return 1
     x, y, theta = args.goal
     goal = goal_message(x, y, theta, 'map', node)
-    recorder.start()
+    observer.start()
     observer.goal_pub.publish(goal)
     print(f'bringup: goal ({x}, {y}, {theta}) sent; drill of {len(drill.faults)} faults',
           flush=True)
@@ -339,7 +331,7 @@ def run_drill(node: Node, graph: Any, observer: Any, args: argparse.Namespace, d
         injector.release()
     injector.unanswered()
     record = recorder.record
-    record.end = recorder.now()
+    record.end = observer.now()
     figs = figures(drill, injector.injections, record, args.goal, observer.true_pose, outcome)
     figs.update(drill=str(args.drill), start=list(args.start), goal_resent=resend)
     print('bringup: drill figures (times after the onset; truth from sim/true_odom)')
@@ -365,7 +357,7 @@ def _finite(value: Any) -> Any:
     return value
 
 
-def _loop(node: Node, graph: Any, observer: Any, args: argparse.Namespace, drill: Drill,
+def _loop(node: Node, graph: Any, observer: Observer, args: argparse.Namespace, drill: Drill,
           stop: threading.Event, recorder: DrillRecorder, injector: Injector,
           goal: PoseStamped) -> tuple[str, int]:
     """Spin until the run is decided; (outcome, times the goal was sent again)."""
@@ -373,23 +365,23 @@ def _loop(node: Node, graph: Any, observer: Any, args: argparse.Namespace, drill
     resent = 0
     while True:
         rclpy.spin_once(node, timeout_sec=0.01)
-        t = recorder.now()
+        t = observer.now()
         if stop.is_set():
             return 'interrupted', resent
-        injector.step(t, recorder.mode)
+        injector.step(t, observer.mode)
         for when, name in injector.restarted:
             if name == 'configuration_controller':
                 resend_after = when
         injector.restarted.clear()
-        if (resend_after is not None and recorder.status_t > resend_after
-                and recorder.goals_accepted == 0):
+        if (resend_after is not None and observer.status_t > resend_after
+                and observer.goals_accepted == 0):
             # The restarted controller is up (it speaks) but has no goal: send it again,
             # then once a second until it is taken.
             observer.goal_pub.publish(goal)
             resent += 1
             resend_after = t + 1.0
-        elif resend_after is not None and recorder.goals_accepted > 0 and (
-                recorder.status_t > resend_after):
+        elif resend_after is not None and observer.goals_accepted > 0 and (
+                observer.status_t > resend_after):
             resend_after = None
         dead = set(graph.dead()) - injector.down
         if dead:
@@ -400,7 +392,7 @@ def _loop(node: Node, graph: Any, observer: Any, args: argparse.Namespace, drill
             return 'timeout', resent
         if not injector.settled():
             continue
-        if recorder.mode == 'reached':
+        if observer.mode == 'reached':
             return 'reached', resent
         if (drill.persistent and t - injector.last_onset >= STAND_HOLD
                 and t - recorder.last_moving >= STAND_HOLD):

@@ -2,16 +2,14 @@
 
 `Graph` starts the nodes (each logging into the run's directory, named by `run_name` and made
 by `new_run_dir`; the recorder into a new bag), names a node that does not come up with the
-end of its log, and stops them in a safe order. `Observer` watches the truck's topics and,
-from the goal on, keeps a `RunTrace` for the plot in bounded memory; `waiting_for` says which
-nodes have not shown yet that they are up.
+end of its log, and stops them in a safe order. `waiting_for` says which nodes have not shown
+yet that they are up, from what the `forklift_nav.tools.graph_observer.Observer` has heard.
 """
 from __future__ import annotations
 
 import argparse
 from collections.abc import Sequence
 import contextlib
-from dataclasses import fields
 from datetime import datetime
 from pathlib import Path
 import signal
@@ -19,24 +17,17 @@ import subprocess
 import sys
 import time
 
-from diagnostic_msgs.msg import DiagnosticStatus
-from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
-from rclpy.qos import qos_profile_sensor_data, QoSProfile
-from sensor_msgs.msg import JointState
 import yaml
 
-from forklift_nav.core.drive_joints import DriveJoints, JointStateRefused
 from forklift_nav.params.params_file import default_params_file
-from forklift_nav.ros.messages import planar_pose, read_drive_command, read_drive_feedback
-from forklift_nav.sim.scenario import Trace
+from forklift_nav.tools.graph_observer import Observer
 from forklift_nav.tools.graph_spec import graph, sim_ports, SIMULATOR
 from forklift_nav.tools.sros2_policy import enclave_path
 
 DRILL_TRUE_POSE_RATE = 50.0   # [Hz] sim/true_odom in a drill: 0.1 s acceleration windows
 RUN_NAME = '%Y_%m_%d-%H_%M_%S'  # a run's log directory, and its bag after 'rosbag2_'
 LOG_TAIL = 8                  # lines of a stalled node's log shown on the console
-TRACE_CAPACITY = 4000         # samples kept for the plot: 6.7 min at 10 Hz, then decimated
 
 
 def executables_dir() -> Path:
@@ -220,125 +211,6 @@ class Graph:
                     except subprocess.TimeoutExpired:
                         proc.kill()
                         proc.wait()
-
-
-class RunTrace:
-    """A run's samples for the plot, never more than `capacity` of them.
-
-    When full, every other sample is dropped and from then on only every `stride`-th is
-    taken, so that a run of any length keeps evenly spaced samples over its whole time in
-    bounded memory.
-    """
-
-    def __init__(self, capacity: int = TRACE_CAPACITY) -> None:
-        if capacity < 2 or capacity % 2:
-            raise ValueError(f'capacity must be an even number >= 2, not {capacity}')
-        self.capacity = capacity
-        self.trace = Trace()
-        self.stride = 1
-        self.offered = 0
-
-    def add(self, t: float, true_pose: tuple[float, float, float],
-            measured: tuple[float, float, float], command: tuple[float, float],
-            feedback: tuple[float, float], mode: str) -> None:
-        """Offer one sample; it is kept if it falls on the stride."""
-        k, self.offered = self.offered, self.offered + 1
-        if k % self.stride:
-            return
-        tr = self.trace
-        if len(tr.t) >= self.capacity:
-            for f in fields(Trace):
-                del getattr(tr, f.name)[1::2]
-            self.stride *= 2
-            if k % self.stride:
-                return
-        tr.t.append(t)
-        tr.true_pose.append(true_pose)
-        tr.measured.append(measured)
-        tr.v_d.append(command[0])
-        tr.delta_d.append(command[1])
-        tr.v.append(feedback[0])
-        tr.delta.append(feedback[1])
-        tr.mode.append(mode)
-
-
-class Observer:
-    """Watches the graph's topics: poses, commands, feedback, the truth and the status.
-
-    From `start()` (the goal) on it keeps a `RunTrace`, timed from then.
-    """
-
-    def __init__(self, node: Node, ns: str, joints: DriveJoints, simulated: bool = True) -> None:
-        prefix = f'{ns.rstrip("/")}/' if ns else ''
-        self.node = node
-        self.joints = joints
-        self.runs = RunTrace()
-        self.recording = False
-        self.heard: set[str] = set()       # the topics a message came on
-        self.status: DiagnosticStatus | None = None
-        self.modes_seen: set[str] = set()
-        self.pose: PoseStamped | None = None
-        self.true_pose: tuple[float, float, float] | None = None
-        self.feedback = (0.0, 0.0)
-        self.command = (0.0, 0.0)
-        self.t0 = time.monotonic()
-        node.create_subscription(PoseStamped, f'{prefix}pose', self._on_pose,
-                                 qos_profile_sensor_data)
-        if simulated:       # a real truck has no truth to hear, nor a grant for it
-            node.create_subscription(PoseStamped, f'{prefix}sim/true_pose', self._on_true,
-                                     qos_profile_sensor_data)
-        node.create_subscription(JointState, f'{prefix}drive_command', self._on_command, 10)
-        node.create_subscription(JointState, f'{prefix}drive_feedback', self._on_feedback,
-                                 qos_profile_sensor_data)
-        node.create_subscription(DiagnosticStatus, f'{prefix}controller_status',
-                                 self._on_status, 10)
-        self.goal_pub = node.create_publisher(PoseStamped, f'{prefix}goal_pose',
-                                              QoSProfile(depth=10))
-
-    @property
-    def trace(self) -> Trace:
-        """The samples since `start()`."""
-        return self.runs.trace
-
-    def start(self) -> None:
-        """The goal goes out now: times count from here, and the trace starts."""
-        self.t0 = time.monotonic()
-        self.runs = RunTrace(self.runs.capacity)
-        self.recording = True
-
-    def now(self) -> float:
-        """[s] since `start()` (since the observer was made, before it)."""
-        return time.monotonic() - self.t0
-
-    def _on_pose(self, msg: PoseStamped) -> None:
-        self.pose = msg
-        self.heard.add('pose')
-        if self.recording:
-            measured = planar_pose(msg)
-            self.runs.add(self.now(), self.true_pose or measured, measured, self.command,
-                          self.feedback, self.values().get('mode', ''))
-
-    def _on_true(self, msg: PoseStamped) -> None:
-        self.true_pose = planar_pose(msg)
-        self.heard.add('sim/true_pose')
-
-    def _on_command(self, msg: JointState) -> None:
-        with contextlib.suppress(JointStateRefused):      # the bridge reports refusals
-            self.command = read_drive_command(self.joints, msg)
-
-    def _on_feedback(self, msg: JointState) -> None:
-        self.heard.add('drive_feedback')
-        with contextlib.suppress(JointStateRefused):
-            state = read_drive_feedback(self.joints, msg)
-            self.feedback = (state.v, state.delta)
-
-    def _on_status(self, msg: DiagnosticStatus) -> None:
-        self.status = msg
-        self.modes_seen.add(self.values()['mode'])
-
-    def values(self) -> dict[str, str]:
-        """The key values of the last controller_status."""
-        return {kv.key: kv.value for kv in self.status.values} if self.status else {}
 
 
 def waiting_for(node: Node, graph: Graph, observer: Observer) -> dict[str, str]:

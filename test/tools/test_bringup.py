@@ -5,10 +5,12 @@ directories, as the console script: each run keeps its own logs and its own bag,
 the goal (so that its offline replay drives as the run did), and the console shows progress
 timed from the goal. A node that does not come up is named on the console with the end of its
 log. The command line's own errors are one line and exit code 2 before anything starts. The
-plot and the run's trace are checked without DDS.
+plot, the run's trace and the observer that bringup and its drills share are checked without
+DDS.
 """
 from __future__ import annotations
 
+from collections.abc import Callable
 from datetime import datetime
 import os
 from pathlib import Path
@@ -17,16 +19,31 @@ import shutil
 import stat
 import subprocess
 import tracemalloc
+from types import SimpleNamespace
+from typing import Any
 
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseStamped
+from manual_clock import ManualClock
+from nav_msgs.msg import Odometry
 from process_harness import Processes, run_main, run_tool, running
 import pytest
 
 from forklift_nav.bags import find_topic, open_bag, read_messages, TYPESTORE
 from forklift_nav.bags.replay import replay
+from forklift_nav.core.drive_joints import DriveJoints, DriveState
+from forklift_nav.core.geometry import Pose2D
+from forklift_nav.core.health import ERROR, OK, WARN
+from forklift_nav.core.parameters import CONTROLLER
+from forklift_nav.ros.messages import drive_command_message, drive_feedback_message, pose_message
 from forklift_nav.sim.scenario import run_scenario
 from forklift_nav.tools import bringup
+from forklift_nav.tools.drill_figures import Alarm
+from forklift_nav.tools.drill_run import DrillRecorder
+from forklift_nav.tools.graph_observer import Observer, RunTrace
 from forklift_nav.tools.plots import mode_segments, plot_runs, runs_figure, TIME_LABEL
-from forklift_nav.tools.truck_graph import free_path, new_run_dir, run_name, RunTrace
+from forklift_nav.tools.truck_graph import free_path, new_run_dir, run_name
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -160,6 +177,118 @@ def test_a_short_run_keeps_every_sample() -> None:
     assert runs.trace.t == [0.0, 2.0, 4.0, 6.0, 8.0] and runs.stride == 2
     with pytest.raises(ValueError, match='even'):
         RunTrace(capacity=7)
+
+
+# --- the observer, on a manual clock ---------------------------------------------------------
+
+JOINTS = DriveJoints.from_params(CONTROLLER.resolve())
+BRINGUP_TOPICS = {'/t1/pose', '/t1/sim/true_pose', '/t1/drive_command', '/t1/drive_feedback',
+                  '/t1/controller_status'}
+
+
+class ObservedNode:
+    """What an `Observer` uses of its rclpy node (subscriptions, a publisher, the ROS clock)."""
+
+    def __init__(self, clock: ManualClock) -> None:
+        self.clock = clock
+        self.callbacks: dict[str, Callable[[Any], None]] = {}
+
+    def create_subscription(self, _type: type, topic: str, callback: Callable[[Any], None],
+                            _qos: object) -> None:
+        assert topic not in self.callbacks, f'{topic} subscribed twice'
+        self.callbacks[topic] = callback
+
+    def create_publisher(self, _type: type, topic: str, _qos: object) -> SimpleNamespace:
+        return SimpleNamespace(topic_name=topic)
+
+    def get_clock(self) -> SimpleNamespace:
+        return SimpleNamespace(now=lambda: SimpleNamespace(nanoseconds=round(self.clock() * 1e9)))
+
+    def hear(self, topic: str, msg: object, after: float = 0.0) -> None:
+        """`msg` arrives on `topic`, `after` s from now."""
+        self.clock.advance(after)
+        self.callbacks[topic](msg)
+
+
+def status(level: int, mode: str, accepted: int = 0, message: str = '') -> DiagnosticStatus:
+    return DiagnosticStatus(level=bytes([level]), name='configuration_controller',
+                            message=message, values=[KeyValue(key='mode', value=mode),
+                                                     KeyValue(key='goals_accepted',
+                                                              value=str(accepted))])
+
+
+def diagnostics(*entries: tuple[str, str, int, str]) -> DiagnosticArray:
+    """/diagnostics of (name, hardware id, level, message) entries."""
+    return DiagnosticArray(status=[DiagnosticStatus(name=n, hardware_id=h, level=bytes([lv]),
+                                                    message=m) for n, h, lv, m in entries])
+
+
+def odom(vx: float, stamp: float) -> Odometry:
+    msg = Odometry()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = int(stamp), round(stamp % 1 * 1e9)
+    msg.pose.pose.position.x, msg.twist.twist.linear.x = 2.0, vx
+    msg.pose.pose.orientation.w = 1.0
+    return msg
+
+
+def pose(x: float) -> PoseStamped:
+    return pose_message(Pose2D(x, 0.0, 0.0), 'map', Time())
+
+
+def test_bringup_and_a_drill_share_one_observer_timed_from_the_goal() -> None:
+    """Each topic subscribed once; what came before the goal is kept at negative times."""
+    node = ObservedNode(ManualClock(100.0))
+    watch = Observer(node, '/t1', JOINTS)
+    assert set(node.callbacks) == BRINGUP_TOPICS
+    assert watch.goal_pub.topic_name == '/t1/goal_pose'
+    drill = DrillRecorder({'/dev/pts/7', '/t1/configuration_controller'})
+    watch.listen(drill)
+    assert set(node.callbacks) == BRINGUP_TOPICS | {'/t1/sim/true_odom', '/diagnostics'}
+    node.hear('/t1/pose', pose(1.0), after=2.0)
+    node.hear('/t1/controller_status', status(OK, 'idle'))
+    node.hear('/t1/sim/true_odom', odom(0.0, 7.0))
+    node.hear('/diagnostics', diagnostics(
+        ('nav200_driver: link', '/dev/pts/7', ERROR, 'no answer'),
+        ('nav200_driver: link', '/dev/pts/9', ERROR, "another truck's"),
+        ('plc_bridge: link', '/dev/pts/7', WARN, 'a warning'),
+        ('plant_simulator: model', '/dev/pts/7', ERROR, 'not a source')))
+    node.clock.advance(3.0)
+    watch.start()
+    assert watch.now() == 0.0 and not watch.trace.t
+    record = drill.record
+    assert record.poses == pytest.approx([-3.0])
+    assert record.modes == [(pytest.approx(-3.0), 'idle')]
+    assert record.alarms == [Alarm(pytest.approx(-3.0), 'nav200_driver', 'no answer')]
+    assert [s.t for s in record.odom] == pytest.approx([-3.0]) and record.odom[0].stamp == 7.0
+    assert watch.status_t == pytest.approx(-3.0) and drill.last_moving <= 0.0
+
+    node.hear('/t1/sim/true_pose', pose(1.01), after=0.5)
+    node.hear('/t1/controller_status', status(OK, 'forward', accepted=1))
+    node.hear('/t1/drive_command', drive_command_message(JOINTS, 0.8, 0.1, Time()))
+    node.hear('/t1/drive_feedback', drive_feedback_message(
+        JOINTS, DriveState(0.7, 0.09, 0.0, 0.0), Time()))
+    node.hear('/t1/pose', pose(1.0))
+    node.hear('/t1/sim/true_odom', odom(0.7, 7.5))
+    assert watch.trace.t == pytest.approx([0.5]) and watch.trace.mode == ['forward']
+    assert watch.trace.true_pose[0][0] == 1.01 and watch.trace.measured[0][0] == 1.0
+    assert watch.trace.v_d == pytest.approx([0.8]) and watch.trace.v == pytest.approx([0.7])
+    assert watch.mode == 'forward' and watch.goals_accepted == 1
+    assert watch.modes_seen == {'idle', 'forward'}
+    assert watch.heard == {'pose', 'sim/true_pose', 'drive_feedback'}
+    assert record.poses == pytest.approx([-3.0, 0.5]) and drill.last_moving == pytest.approx(0.5)
+    node.hear('/t1/controller_status', status(ERROR, 'stopped', 1, 'pose frozen'), after=0.2)
+    assert record.alarms[-1] == Alarm(pytest.approx(0.7), 'controller_status', 'pose frozen')
+    assert watch.status_t == pytest.approx(0.7) == watch.now()
+    assert watch.values() == {'mode': 'stopped', 'goals_accepted': '1'}
+
+
+def test_the_observer_of_a_real_truck_subscribes_nothing_under_sim() -> None:
+    node = ObservedNode(ManualClock())
+    watch = Observer(node, '', JOINTS, simulated=False)
+    watch.listen(DrillRecorder(set()))
+    assert set(node.callbacks) == {'pose', 'drive_command', 'drive_feedback',
+                                   'controller_status', '/diagnostics'}
+    assert watch.mode == '' and watch.goals_accepted == 0 and watch.values() == {}
 
 
 # --- the plot --------------------------------------------------------------------------------
