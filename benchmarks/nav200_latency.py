@@ -24,13 +24,13 @@ import json
 import os
 from pathlib import Path
 import shutil
-import signal
 import statistics
 import subprocess
 import sys
 import tempfile
 import threading
 import time
+from typing import Any
 
 from proc_stats import cpu_seconds
 
@@ -43,7 +43,6 @@ def run_subscriber(topic: str) -> int:
     """Subscriber mode: print 'x_mm receive_ns' for every pose, until SIGINT."""
     from geometry_msgs.msg import PoseStamped
     import rclpy
-    from rclpy.executors import ExternalShutdownException
     from rclpy.qos import qos_profile_sensor_data
 
     rclpy.init()
@@ -55,6 +54,13 @@ def run_subscriber(topic: str) -> int:
 
     node.create_subscription(PoseStamped, topic, on_pose, qos_profile_sensor_data)
     print('ready', flush=True)
+    return spin(node)
+
+
+def spin(node: Any) -> int:
+    """Spin a node until Ctrl-C or SIGTERM, then release it and rclpy; exit code 0."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
     try:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -69,7 +75,6 @@ def run_publisher(topic: str, rate: float) -> int:
     """Publisher mode (the baseline): publish poses with a unique x, print 'x_mm publish_ns'."""
     from geometry_msgs.msg import PoseStamped
     import rclpy
-    from rclpy.executors import ExternalShutdownException
     from rclpy.qos import qos_profile_system_default
 
     rclpy.init()
@@ -89,14 +94,7 @@ def run_publisher(topic: str, rate: float) -> int:
         print(f'{n} {sent}', flush=True)
 
     node.create_timer(1.0 / rate, tick)
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return spin(node)
 
 
 def percentile(values: list[float], q: float) -> float:
@@ -110,13 +108,8 @@ def percentile(values: list[float], q: float) -> float:
 
 def stop(proc: subprocess.Popen) -> None:
     """Stop a process with SIGINT, and kill it if it has not exited within 15 s."""
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(timeout=15)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+    from forklift_nav.tools.truck_graph import interrupt  # rclpy: after the domain is set
+    interrupt(proc, 15.0)
 
 
 class Subscriber:

@@ -204,13 +204,19 @@ class Graph:
                  'nav200_driver', 'plant_simulator']
         for name in order:
             for proc_name, proc in self.procs:
-                if proc_name == name and proc.poll() is None:
-                    proc.send_signal(signal.SIGINT)
-                    try:
-                        proc.wait(timeout=10.0)
-                    except subprocess.TimeoutExpired:
-                        proc.kill()
-                        proc.wait()
+                if proc_name == name:
+                    interrupt(proc, 10.0)
+
+
+def interrupt(proc: subprocess.Popen, timeout: float) -> None:
+    """Stop a process as Ctrl-C does (a node stops the truck first); kill it after `timeout` s."""
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
 
 
 def waiting_for(node: Node, graph: Graph, observer: Observer) -> dict[str, str]:
