@@ -4,8 +4,10 @@ Each `Rig` is one PLC emulator (in this process), one bridge started through its
 script under its own namespace, and one rclpy node that publishes `drive_command` and listens
 to `drive_feedback` and `/diagnostics`. That node is named `configuration_controller` in the
 bridge's namespace: the bridge takes drive_command from its `commander` only. Waits are
-conditions with deadlines; the emulator's clock (time.monotonic, shared with this process)
-gives the measured times.
+conditions with deadlines: a check that something does not happen waits for N more command
+frames at the PLC (and N more drive_commands) and then looks at them. The emulator's clock
+(time.monotonic, shared with this process) gives the measured times; its cycle count paces
+the test's publishers.
 """
 from __future__ import annotations
 
@@ -36,6 +38,8 @@ from forklift_nav.ros.publisher_check import (
 DEFAULTS = PLC_BRIDGE.defaults()
 R = DEFAULTS['truck.wheel_radius']
 COMMANDER = DEFAULTS['commander']       # the fake controller's name
+CONTROLLER_PERIOD = 0.1                 # [s] the controller publishes drive_command at 10 Hz
+Frame = tuple[float, CommandFrame]      # as the PLC received it: (monotonic time, frame)
 
 
 def joint_command(v: float, delta: float, names: tuple[str, str] = (
@@ -48,12 +52,13 @@ def joint_command(v: float, delta: float, names: tuple[str, str] = (
 class Rig(RosTestNode):
     """Emulated PLC + bridge process + test node; `close()` releases all of them.
 
-    While `command` is set, spinning republishes it at 10 Hz, as the controller would.
+    While `command` is set, spinning republishes it at 10 Hz, as the controller would; the
+    PLC's cycle count paces it, and that runs on whatever the bridge does.
     """
 
     def __init__(self, processes: Processes, tag: str, port_present: bool = True) -> None:
         super().__init__(COMMANDER, namespace(f'plc_{tag}'), diagnostics=True)
-        self.frames: list[tuple[float, CommandFrame]] = []
+        self.frames: list[Frame] = []
         self._frames_lock = threading.Lock()
         self.plc = PlcEmulator(link_path=str(processes.directory / f'plc_{tag}'),
                                on_command=self._record).start()
@@ -68,7 +73,9 @@ class Rig(RosTestNode):
         self.node.create_subscription(JointState, f'{self.namespace}/drive_feedback',
                                       self.feedback.append, 10)
         self.command: JointState | None = None
-        self.last_publish = 0.0
+        self.last_publish = 0.0                                 # [s] monotonic, to measure
+        self.published = 0                                      # drive_commands sent
+        self._published_at: int | None = None                   # the PLC's cycle count then
         self.on_spin.append(self._republish)
         try:
             self.spin_until(lambda: self.pub.get_subscription_count() > 0
@@ -81,9 +88,38 @@ class Rig(RosTestNode):
         with self._frames_lock:
             self.frames.append((t, command))
 
-    def frames_since(self, t0: float) -> list[tuple[float, CommandFrame]]:
+    def frames_since(self, t0: float) -> list[Frame]:
         with self._frames_lock:
             return [(t, c) for t, c in self.frames if t >= t0]
+
+    def mark(self) -> int:
+        """How many command frames the PLC has received: a mark for `frames_after`."""
+        with self._frames_lock:
+            return len(self.frames)
+
+    def frames_after(self, mark: int) -> list[Frame]:
+        with self._frames_lock:
+            return self.frames[mark:]
+
+    def more_frames(self, count: int) -> list[Frame]:
+        """Spin until the PLC has received `count` more command frames; those frames."""
+        mark = self.mark()
+        self.spin_until(lambda: self.mark() >= mark + count, f'{count} more command frames')
+        return self.frames_after(mark)
+
+    def every(self, period: float) -> Callable[[], bool]:
+        """A pacer: True at its first call and then once per `period` of the PLC's cycles."""
+        cycles = round(period / self.plc.cycle)
+        last: int | None = None
+
+        def due() -> bool:
+            nonlocal last
+            count = self.plc.counters()['cycles']
+            if last is not None and count - last < cycles:
+                return False
+            last = count
+            return True
+        return due
 
     def log_lines(self, text: str) -> int:
         """How many lines of the bridge's log contain `text`."""
@@ -102,11 +138,17 @@ class Rig(RosTestNode):
         return self.diagnostics.counter(self.port, task, key)
 
     def publish(self, msg: JointState) -> None:
+        self._published_at = self.plc.counters()['cycles']
         self.last_publish = time.monotonic()                    # before: a lower bound
         self.pub.publish(msg)
+        self.published += 1
 
     def _republish(self) -> None:
-        if self.command is not None and time.monotonic() - self.last_publish >= 0.1:
+        if self.command is None:
+            return
+        every = round(CONTROLLER_PERIOD / self.plc.cycle)
+        if self._published_at is None \
+                or self.plc.counters()['cycles'] - self._published_at >= every:
             self.publish(self.command)
 
     def drive(self, v: float = 0.5, delta: float = 0.2) -> None:
@@ -120,6 +162,18 @@ class Rig(RosTestNode):
         self.bridge.stop()
         super().close()
         self.plc.stop()
+
+
+def still_asking(rig: Rig, count: int) -> list[Frame]:
+    """Spin for `count` more command frames at the PLC and half as many drive_commands.
+
+    The controller's 10 Hz against the bridge's 20 Hz: it kept asking all along. The frames
+    that came meanwhile.
+    """
+    mark, published = rig.mark(), rig.published
+    rig.spin_until(lambda: rig.mark() >= mark + count and rig.published >= published + count // 2,
+                   f'{count} command frames at the PLC and drive_commands meanwhile')
+    return rig.frames_after(mark)
 
 
 @pytest.fixture
@@ -197,19 +251,16 @@ def test_a_pending_verdict_becomes_a_fault_after_the_grace_unless_messages_stop(
 @pytest.mark.dds
 def test_commands_arrive_with_the_right_values_and_rate(rig: Rig) -> None:
     rig.drive(0.5, 0.2)
-    t0 = time.monotonic()
-    rig.spin_for(1.0)
-    frames = rig.frames_since(t0)
+    frames = rig.more_frames(20)
     assert {(c.v, c.delta, c.enable) for _, c in frames} == {(0.5, 0.2, True)}
     assert all((b.seq - a.seq) & 0xFF == 1 for (_, a), (_, b) in itertools.pairwise(frames))
     # 10 Hz drive_command: a frame per new set point and a fixed-rate one between two of them.
-    assert 15 <= len(frames) <= 30
+    rate = (len(frames) - 1) / (frames[-1][0] - frames[0][0])
+    assert 15.0 <= rate <= 30.0, f'{rate:.1f} frames/s'
     # Nothing new (a stale command): the fixed 20 Hz rate alone.
     rig.command = None
     rig.spin_until(lambda: rig.plc.setpoint[0] == 0.0, 'zero speed')
-    t0 = time.monotonic()
-    rig.spin_for(1.0)
-    times = [t for t, _ in rig.frames_since(t0)]
+    times = [t for t, _ in rig.more_frames(20)]
     gaps = [b - a for a, b in itertools.pairwise(times)]
     assert statistics.median(gaps) == pytest.approx(COMMAND_PERIOD, abs=0.005)
     assert rig.plc.counters()['watchdog_trips'] == 0
@@ -221,7 +272,8 @@ def test_feedback_is_republished(rig: Rig) -> None:
     rig.drive(0.5, 0.2)
     sent = rig.plc.counters()['feedback_sent']
     start = len(rig.feedback)
-    rig.spin_for(1.0)
+    rig.spin_until(lambda: rig.plc.counters()['feedback_sent'] >= sent + 25,
+                   '25 more feedback frames from the PLC')              # 1 s of them
     sent = rig.plc.counters()['feedback_sent'] - sent
     # Every feedback frame is republished (one may have been in flight at the start).
     rig.spin_until(lambda: len(rig.feedback) - start >= sent - 1, 'all feedback republished')
@@ -262,7 +314,7 @@ def test_stale_drive_command_brings_the_wheel_to_zero(rig: Rig) -> None:
 @pytest.mark.dds
 def test_invalid_drive_commands_are_refused(rig: Rig) -> None:
     rig.drive(0.3, 0.1)
-    t0 = time.monotonic()
+    start = rig.mark()
     rig.command = None
     nan, inf = math.nan, math.inf
     bad = [
@@ -282,7 +334,7 @@ def test_invalid_drive_commands_are_refused(rig: Rig) -> None:
     # brake may lower the speed in between: a set point older than plc.commander.LATE of
     # command_timeout (0.18 s), as a loaded machine can make it, brakes and ramps back.
     speed_of = {0.1: 0.3, -0.1: 0.35}
-    frames = {(c.v, c.delta, c.enable) for _, c in rig.frames_since(t0)}
+    frames = {(c.v, c.delta, c.enable) for _, c in rig.frames_after(start)}
     assert all(enable and delta in speed_of and 0.0 <= v <= speed_of[delta]
                for v, delta, enable in frames), frames
     rig.spin_until(lambda: rig.value('command', 'refused_out_of_range') == '3'
@@ -346,7 +398,8 @@ def test_emergency_stop_needs_a_zero_speed_command(rig: Rig) -> None:
     rig.plc.set_estop(False)
     rig.spin_until(lambda: rig.value('command', 'hold') == 'await zero speed',
                    'the bridge to wait for a zero command')
-    rig.spin_for(0.3)                                               # still commanding 0.5 m/s
+    held = still_asking(rig, 6)                                     # 0.5 m/s, 0.3 s of frames
+    assert not any(c.enable for _, c in held)
     assert rig.plc.state is PlcState.DISABLED
     rig.drive(0.0, 0.2)
     rig.drive(0.5, 0.2)
@@ -364,9 +417,9 @@ def test_port_vanishing_and_returning_resumes(rig: Rig) -> None:
     assert rig.level('serial link') == ERROR
     rig.spin_until(lambda: rig.plc.watchdog_tripped, 'the PLC watchdog')
     rig.plc.replug()
-    t0 = time.monotonic()
+    start = rig.mark()
     rig.drive()
-    assert rig.frames_since(t0)
+    assert rig.frames_after(start)
     rig.spin_until(lambda: int(rig.value('serial link', 'opens')) == opens + 1
                    and rig.level('serial link') == OK
                    and rig.counter('plc', 'watchdog_trips') >= 1, 'the reconnect')
@@ -378,7 +431,8 @@ def test_missing_port_at_start_is_retried(make_rig: Callable[..., Rig]) -> None:
     rig = make_rig('missing', port_present=False)
     rig.spin_until(lambda: rig.level('serial link') == ERROR
                    and rig.value('serial link', 'connected') == 'false', 'the missing port')
-    rig.spin_for(0.5)                                               # a few re-open attempts
+    rig.spin_until(lambda: rig.counter('serial link', 'port_errors') >= 3,
+                   'a few re-open attempts')        # the back-off doubles from 0.1 s
     assert rig.bridge.running
     rig.plc.replug()
     rig.drive()
@@ -424,16 +478,18 @@ def test_shutdown_sends_a_safe_last_frame(make_rig: Callable[..., Rig],
 @pytest.mark.dds
 def test_a_second_drive_command_publisher_blocks_the_bridge(rig: Rig) -> None:
     rig.drive(0.0, 0.0)                                 # the controller holds the truck still
-    t0 = time.monotonic()
+    start = rig.mark()
     travel0 = rig.plc.actuators.wheel_angle * R
     intruder = RosTestNode('intruder')                  # /intruder, a stray `ros2 topic pub`
     pub = intruder.node.create_publisher(JointState, f'{rig.namespace}/drive_command', 10)
-    last = [0.0]
+    due = rig.every(0.05)
+    intruded = 0
 
     def publish() -> None:                              # 20 Hz, v = 1 m/s
-        if time.monotonic() - last[0] >= 0.05:
-            last[0] = time.monotonic()
+        nonlocal intruded
+        if due():
             pub.publish(joint_command(1.0, 0.0))
+            intruded += 1
     rig.on_spin.append(publish)
     try:
         # Blocked at once; the node's name follows its discovery (first "not yet discovered").
@@ -441,20 +497,23 @@ def test_a_second_drive_command_publisher_blocks_the_bridge(rig: Rig) -> None:
             lambda: (s := rig.status('command')) is not None and s.level == ERROR
             and '/intruder (gid ' in s.message and s, 'the block in /diagnostics')
         assert status.message == f'drive_command blocked: {status.values["blocked"]}'
-        rig.spin_for(0.3)                               # it keeps publishing
-        assert {c.v for _, c in rig.frames_since(t0)} == {0.0}
-        assert abs(rig.plc.actuators.wheel_angle * R - travel0) <= 0.05   # the idle truck
-        # The controller now asks for 0.5 m/s, and the intruder goes away.
+        # Then the controller asks for 0.5 m/s; the intruder keeps publishing, 0.3 s more.
+        # The first drive_command after the intruder has gone lifts the block and is used:
+        # the controller's zero-speed ones must be long past by then, or one would re-arm.
         rig.command = joint_command(0.5, 0.0)
+        frames, published, intruded_then = rig.mark(), rig.published, intruded
+        rig.spin_until(lambda: rig.mark() >= frames + 6 and intruded >= intruded_then + 6
+                       and rig.published >= published + 3, 'frames while the intruder publishes')
+        assert {c.v for _, c in rig.frames_after(start)} == {0.0}
+        assert abs(rig.plc.actuators.wheel_angle * R - travel0) <= 0.05   # the idle truck
     finally:
         rig.on_spin.remove(publish)
         intruder.close()
     rig.spin_until(lambda: rig.level('command') == WARN
                    and rig.value('command', 'hold') == 'await zero speed',
                    'the block cleared, waiting for zero speed')
-    t1 = time.monotonic()
-    rig.spin_for(0.3)
-    assert not any(c.enable for _, c in rig.frames_since(t1))    # no restart by itself
+    held = still_asking(rig, 6)                         # 0.5 m/s, 0.3 s of frames
+    assert not any(c.enable for _, c in held)           # no restart by itself
     assert rig.plc.state is PlcState.DISABLED
     rig.drive(0.0, 0.0)                                 # a zero command re-arms
     rig.drive(0.5, 0.0)
@@ -470,8 +529,11 @@ def test_a_stopped_bridge_resumes_without_a_speed_step(rig: Rig) -> None:
     rig.plc.on_step = lambda v, _delta, _h: speeds.append(v)
     try:
         rig.bridge.proc.send_signal(signal.SIGSTOP)
-        rig.spin_for(1.0)                               # commands keep coming: 0.8 m/s
-        assert rig.plc.watchdog_tripped and abs(rig.plc.actuators.v) < 1e-3
+        cycles, published = rig.plc.counters()['cycles'], rig.published
+        rig.spin_until(lambda: rig.plc.watchdog_tripped and abs(rig.plc.actuators.v) < 1e-3
+                       and rig.published >= published + 5,   # commands keep coming: 0.8 m/s
+                       'the PLC stopped while the bridge is')
+        stopped = (rig.plc.counters()['cycles'] - cycles) * rig.plc.cycle
         rig.bridge.proc.send_signal(signal.SIGCONT)
         rig.drive(0.8, 0.0)                             # re-armed, ramped up again
     finally:
@@ -479,4 +541,4 @@ def test_a_stopped_bridge_resumes_without_a_speed_step(rig: Rig) -> None:
         rig.plc.on_step = None
     worst = max(abs(b - a) for a, b in itertools.pairwise(speeds)) / rig.plc.cycle
     assert worst <= 1.6                                 # the truck's figure, a_max = 1
-    print(f'SIGSTOP 1 s: largest wheel acceleration {worst:.2f} m/s^2')
+    print(f'SIGSTOP {stopped:.2f} s: largest wheel acceleration {worst:.2f} m/s^2')

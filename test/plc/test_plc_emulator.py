@@ -1,7 +1,9 @@
 """The emulated PLC against docs/plc-protocol.md, over a real pty with pyserial (no DDS).
 
 `Pc` plays the PC side with pyserial and the codec only, as a test rig on the real truck would;
-the PLC's internal timestamps are used where the requirement is about its own clock.
+the PLC's internal timestamps are used where the requirement is about its own clock, and its
+cycle count paces the PC's commands. Waits are conditions: N more feedback frames, N more
+accepted commands, never a span of this machine's time.
 """
 from __future__ import annotations
 
@@ -12,6 +14,7 @@ import random
 import select
 import statistics
 import time
+from typing import TypeVar
 
 import pytest
 import serial
@@ -33,21 +36,30 @@ from forklift_nav.plc.protocol import (
 )
 
 TIMEOUT = 5.0        # generous deadline for anything that should take well under a second
+T = TypeVar('T')
 
 
 class Pc:
-    """The PC end of the link: sends command frames, collects time-stamped feedback."""
+    """The PC end of the link: sends command frames, collects time-stamped feedback.
 
-    def __init__(self, path: str) -> None:
+    `command` (v, delta, enable[, reserved]) is repeated every COMMAND_PERIOD of the PLC's
+    clock, read from `plc_cycles` (its cycle count): that rate holds whether feedback comes or
+    not.
+    """
+
+    def __init__(self, path: str, plc_cycles: Callable[[], int], cycle: float) -> None:
         self.path = path
         self.port = serial.Serial(path, 115200, timeout=0)
         self.parser = FrameParser([TYPE_FEEDBACK])
         self.feedback: list[tuple[float, Feedback]] = []
         self.seq = 0
-        self.last_write = 0.0
-        self.command: tuple[float, float, bool] | None = None   # repeated at the fixed rate
+        self.last_write = 0.0                   # [s] monotonic, to measure from outside
+        self.command: tuple[float, float, bool] | tuple[float, float, bool, int] | None = None
+        self._plc_cycles = plc_cycles
+        self._every = round(COMMAND_PERIOD / cycle)         # PLC cycles between two commands
+        self._sent_at: int | None = None                    # the PLC's cycle count then
 
-    def send(self, v: float, delta: float, enable: bool, *, reserved: int = 0,
+    def send(self, v: float, delta: float, enable: bool, reserved: int = 0, *,
              corrupt: bool = False) -> CommandFrame:
         cmd = CommandFrame(self.seq, v, delta, enable, reserved)
         self.seq = (self.seq + 1) & 0xFF
@@ -56,6 +68,7 @@ class Pc:
             raw = raw[:-1] + bytes((raw[-1] ^ 0x01,))
         self.port.write(raw)
         self.last_write = time.monotonic()
+        self._sent_at = self._plc_cycles()
         return cmd
 
     def poll(self, timeout: float) -> None:
@@ -69,30 +82,33 @@ class Pc:
     def latest(self) -> Feedback | None:
         return self.feedback[-1][1] if self.feedback else None
 
+    def step(self) -> None:
+        """Send `command` if a command period of the PLC has passed, then poll 10 ms."""
+        if self.command is not None and (
+                self._sent_at is None or self._plc_cycles() - self._sent_at >= self._every):
+            self.send(*self.command)
+        self.poll(0.01)
+
+    def until(self, condition: Callable[[], T], what: str, timeout: float = TIMEOUT) -> T:
+        """Keep the link going (`step`) until `condition()` is truthy; its value."""
+        return wait_until(condition, what, timeout, self.step, lambda: f'last {self.latest}')
+
     def wait_for(self, predicate: Callable[[Feedback], bool],
                  timeout: float = TIMEOUT) -> Feedback:
-        """Poll (repeating `command` every 50 ms) until a new feedback frame satisfies it."""
+        """Keep the link going until a new feedback frame satisfies `predicate`."""
         seen = len(self.feedback)
 
         def found() -> Feedback | None:
             nonlocal seen
             new, seen = self.feedback[seen:], len(self.feedback)
             return next((fb for _, fb in new if predicate(fb)), None)
+        return self.until(found, 'such a feedback frame', timeout)
 
-        def step() -> None:
-            if self.command is not None and time.monotonic() - self.last_write >= COMMAND_PERIOD:
-                self.send(*self.command)
-            self.poll(0.01)
-        return wait_until(found, 'such a feedback frame', timeout, step,
-                          lambda: f'last {self.latest}')
-
-    def run_for(self, seconds: float) -> None:
-        """Keep the link going (commands and feedback) for this long: a required spacing."""
-        end = time.monotonic() + seconds
-        while time.monotonic() < end:
-            if self.command is not None and time.monotonic() - self.last_write >= COMMAND_PERIOD:
-                self.send(*self.command)
-            self.poll(0.01)
+    def frames(self, count: int) -> list[Feedback]:
+        """Keep the link going until `count` more feedback frames came: a span of PLC time."""
+        start = len(self.feedback)
+        self.until(lambda: len(self.feedback) >= start + count, f'{count} feedback frames')
+        return [fb for _, fb in self.feedback[start:]]
 
     def close(self) -> None:
         self.port.close()
@@ -105,9 +121,14 @@ def plc(tmp_path) -> Iterator[PlcEmulator]:
     emulator.stop()
 
 
+def pc_of(plc: PlcEmulator) -> Pc:
+    """A `Pc` on the emulator's port, paced by its cycle count."""
+    return Pc(plc.path, lambda: plc.counters()['cycles'], plc.cycle)
+
+
 @pytest.fixture
 def pc(plc: PlcEmulator) -> Iterator[Pc]:
-    side = Pc(plc.path)
+    side = pc_of(plc)
     yield side
     side.close()
 
@@ -126,7 +147,7 @@ def test_follows_commands_and_reports_feedback(plc: PlcEmulator, pc: Pc) -> None
     assert (fb.fault, fb.reject) == (Fault.NONE, Reject.NONE)
     assert fb.steer_count == pytest.approx(fb.delta * plc.config.steer_counts_per_rad, abs=2)
     first = pc.latest
-    pc.run_for(0.5)
+    pc.frames(12)                                                   # 0.48 s of the PLC's
     last = pc.latest
     # The drive count covers the distance the measured speed gives over the PLC's time.
     turned = (last.drive_count - first.drive_count) / plc.config.drive_counts_per_rev
@@ -242,7 +263,8 @@ def test_watchdog_trip_is_latched_until_enable_is_cleared(plc: PlcEmulator, pc: 
     resumed = pc.send(0.5, 0.2, True)
     fb = pc.wait_for(lambda fb: fb.cmd_seq == resumed.seq)          # accepted ...
     pc.wait_for(lambda fb: fb.v == 0.0)                             # the stop ramp ends
-    pc.run_for(0.3)
+    held = pc.frames(8)                                             # 0.32 s of ENABLE 1
+    assert not any(fb.enabled for fb in held)
     fb = pc.latest
     assert fb.watchdog and not fb.enabled and fb.v == 0.0           # ... but not applied
     assert plc.setpoint[0] == plc.drive_setpoint[0] == 0.0
@@ -262,19 +284,16 @@ def test_out_of_range_command_is_refused_not_clipped(plc: PlcEmulator, pc: Pc, b
     good_seq = (pc.seq - 1) & 0xFF
     fields = {'v': 0.5, 'delta': 0.2, **bad}
     refused = CommandFrame(0, fields['v'], fields['delta'], True, fields.get('reserved', 0))
-    pc.command = None
+    pc.command = (refused.v, refused.delta, True, refused.reserved)   # keep sending the bad one
     peak = 0.0
-    deadline = time.monotonic() + TIMEOUT
-    while time.monotonic() < deadline:                              # keep sending the bad one
-        if time.monotonic() - pc.last_write >= COMMAND_PERIOD:
-            pc.send(refused.v, refused.delta, True, reserved=refused.reserved)
-        pc.poll(0.01)
+
+    def refused_and_braked() -> Feedback | None:
+        nonlocal peak
         peak = max(peak, abs(plc.actuators.v))
         fb = pc.latest
-        if fb.reject == reject and fb.v == 0.0 and fb.watchdog:
-            break
-    else:
-        raise AssertionError(f'not refused: {pc.latest}')
+        return fb if fb is not None and fb.reject == reject and fb.v == 0.0 \
+            and fb.watchdog else None
+    fb = pc.until(refused_and_braked, 'the refusal')
     assert fb.cmd_seq == good_seq                                   # never accepted
     assert plc.last_command.seq == good_seq
     assert peak < 0.55 and abs(plc.actuators.delta - 0.2) < 0.01   # nothing of it applied
@@ -287,11 +306,11 @@ def test_crc_error_burst_trips_but_a_single_error_does_not(plc: PlcEmulator, pc:
     drive(pc)
     pc.send(0.5, 0.2, True, corrupt=True)
     fb = pc.wait_for(lambda fb: fb.crc_errors == 1)
-    pc.run_for(0.6)                                                 # outside the 500 ms window
-    assert pc.latest.enabled and pc.latest.fault == Fault.NONE
-    for _ in range(3):
+    quiet = pc.frames(16)                           # 0.64 s: outside the 500 ms window
+    assert all(fb.enabled and fb.fault == Fault.NONE for fb in quiet)
+    for errors in (2, 3, 4):                        # three within 500 ms, each one counted
         pc.send(0.5, 0.2, True, corrupt=True)
-        pc.run_for(0.06)
+        pc.wait_for(lambda fb, errors=errors: fb.crc_errors == errors)
     fb = pc.wait_for(lambda fb: fb.fault == Fault.CRC_BURST)
     assert fb.crc_errors == 4 and not fb.enabled and not fb.watchdog
     pc.wait_for(lambda fb: fb.v == 0.0)
@@ -315,15 +334,21 @@ def test_garbage_before_a_frame_is_skipped(plc: PlcEmulator, pc: Pc) -> None:
 
 def test_feedback_faults_can_be_injected(plc: PlcEmulator, pc: Pc) -> None:
     drive(pc)
+    seq = pc.latest.seq
     plc.inject_garbage()
     plc.inject_bad_crc(2)
-    pc.run_for(0.2)
+    # The two corrupted frames come next (after one in flight); a good one after them.
+    fb = pc.wait_for(lambda fb: (fb.seq - seq) & 0xFF > 4)
     assert pc.parser.crc_errors >= 2 and pc.parser.garbage_bytes > 0
-    assert pc.latest.enabled                                        # the link carries on
+    assert fb.enabled                                               # the link carries on
     plc.set_silent(True)
-    time.sleep(0.05)                                                # a frame may be in flight
+    sent = plc.counters()
+    last_seq = (sent['feedback_sent'] + sent['feedback_dropped'] - 1) & 0xFF
+    pc.until(lambda: pc.latest.seq == last_seq, 'the frame in flight')
     count = len(pc.feedback)
-    pc.run_for(0.3)                                                 # commands still flow
+    accepted = plc.counters()['accepted']
+    pc.until(lambda: plc.counters()['accepted'] >= accepted + 6,    # 0.3 s of commands
+             'commands while silent')
     assert len(pc.feedback) == count
     plc.set_silent(False)
     fb = pc.wait_for(lambda fb: True)
@@ -338,8 +363,9 @@ def test_emergency_stop_trips_and_needs_release_and_enable_off(plc: PlcEmulator,
     assert (fb.fault, fb.enabled) == (Fault.ESTOP, False)
     pc.wait_for(lambda fb: fb.v == 0.0)
     pc.command = (0.0, 0.2, False)
-    pc.run_for(0.2)
-    assert pc.latest.faulted                                        # still pressed
+    held = pc.frames(5)                                             # 0.2 s of ENABLE 0
+    assert not plc.last_command.enable
+    assert all(fb.faulted for fb in held)                           # still pressed
     plc.set_estop(False)
     fb = pc.wait_for(lambda fb: not fb.estop and not fb.faulted)
     assert not fb.enabled
@@ -350,8 +376,8 @@ def test_manual_mode_ignores_the_pc(plc: PlcEmulator, pc: Pc) -> None:
     drive(pc)
     plc.set_manual(True)
     pc.wait_for(lambda fb: fb.manual and not fb.enabled)
-    pc.run_for(0.3)
-    assert not pc.latest.enabled and not pc.latest.faulted
+    held = pc.frames(8)                                             # 0.32 s of ENABLE 1
+    assert not any(fb.enabled or fb.faulted for fb in held)
     plc.set_manual(False)
     pc.wait_for(lambda fb: not fb.manual)
     drive(pc)
@@ -391,11 +417,11 @@ def test_on_step_runs_in_lock_step_with_the_actuators(tmp_path) -> None:
     steps: list[tuple[float, float, float]] = []
     with PlcEmulator(link_path=str(tmp_path / 'plc'),
                      on_step=lambda v, d, h: steps.append((v, d, h))) as plc:
-        pc = Pc(plc.path)
+        pc = pc_of(plc)
         try:
             start = time.monotonic()
             drive(pc, 0.5, 0.1)
-            pc.run_for(0.3)
+            pc.frames(8)
             with plc._lock:                                        # a consistent snapshot
                 cycles, wheel_angle = plc.counters()['cycles'], plc.actuators.wheel_angle
                 travelled = sum(v * h for v, _, h in steps)

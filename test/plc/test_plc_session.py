@@ -5,7 +5,8 @@ The rules are docs/plc-protocol.md, section 6, and docs/plc_bridge.md, "What goe
 The PLC emulator records every command frame it receives; the session's callbacks record its
 feedback and log lines. Where a rule is about the session's own times (the set-point
 timeout, the re-open back-off) a `WorkerClock` stands still until the test moves it, so the
-boundary is checked exactly and not on this machine's scheduling.
+boundary is checked exactly and not on this machine's scheduling. Elsewhere the waits are
+conditions, and the controller's 10 Hz set points are paced by the PLC's cycle count.
 """
 from __future__ import annotations
 
@@ -27,13 +28,16 @@ from forklift_nav.core.health import ERROR, OK, STALE, WARN
 from forklift_nav.params.params_file import node_params
 from forklift_nav.plc.commander import Hold
 from forklift_nav.plc.diagnostics import health_reports
-from forklift_nav.plc.emulator import PlcEmulator, PlcState
+from forklift_nav.plc.emulator import PlcConfig, PlcEmulator, PlcState
 from forklift_nav.plc.protocol import CommandFrame, Feedback
 from forklift_nav.plc.session import BridgeConfig, check_limits, PlcSession
 
 CONFIG = BridgeConfig.from_params(node_params('plc_bridge'))     # as the PLC emulator's
 TIMEOUT = 10.0          # deadline for conditions that normally hold well within a second
+SUBMIT_PERIOD = 0.1     # [s] the controller's drive_command period
 T = TypeVar('T')
+# A PLC whose ramp generator never leaves 0 m/s: its wheel stands, however long a step takes.
+STANDING = replace(PlcConfig.from_config(), a_stop=0.0)
 
 
 class WorkerClock(ManualClock):
@@ -70,19 +74,25 @@ class Rig:
     """An emulated PLC on a pty and a started session on its port; `close()` stops both."""
 
     def __init__(self, path: Path, clock: Callable[[], float], config: BridgeConfig,
-                 on_feedback: Callable[[DriveState, Feedback], None] | None = None) -> None:
+                 on_feedback: Callable[[DriveState, Feedback], None] | None = None,
+                 plc_config: PlcConfig | None = None) -> None:
         self.frames: list[CommandFrame] = []                    # as the PLC received them
+        self.wheel_at_frames: list[float] = []                  # the wheel's speed then
         self.feedback: list[tuple[DriveState, Feedback]] = []
         self._on_feedback = on_feedback
         self.lines: list[tuple[str, str]] = []
-        self.plc = PlcEmulator(link_path=str(path),
-                               on_command=lambda command, _t: self.frames.append(command))
+        self.plc = PlcEmulator(link_path=str(path), config=plc_config,
+                               on_command=self._on_command)
         self.plc.start()
         self.session = PlcSession(
             self.plc.path, 115200, config,
             self._feedback,
             log=lambda level, message: self.lines.append((level, message)), clock=clock)
         self.session.start()
+
+    def _on_command(self, command: CommandFrame, _t: float) -> None:
+        self.wheel_at_frames.append(self.plc.actuators.v)
+        self.frames.append(command)
 
     def _feedback(self, state: DriveState, fb: Feedback) -> None:
         if self._on_feedback is not None:
@@ -101,15 +111,19 @@ class Rig:
               command: tuple[float, float] | None = None) -> T:
         """Wait for `condition`; submit `command` (v, delta) at 10 Hz meanwhile.
 
-        That is how the controller publishes drive_command.
+        That is how the controller publishes drive_command; the 10 Hz are the PLC's (its
+        cycle count), which run on whether or not feedback comes.
         """
-        last_submit = -math.inf
+        every = round(SUBMIT_PERIOD / self.plc.cycle)       # PLC cycles between two set points
+        last_submit: int | None = None
 
         def step() -> None:
             nonlocal last_submit
-            if command is not None and time.monotonic() - last_submit >= 0.1:
-                last_submit = time.monotonic()
-                self.session.submit(*command)
+            if command is not None:
+                cycles = self.plc.counters()['cycles']
+                if last_submit is None or cycles - last_submit >= every:
+                    last_submit = cycles
+                    self.session.submit(*command)
             pause()
         return wait_until(condition, what, TIMEOUT, step, lambda: f'log {self.lines}')
 
@@ -130,8 +144,9 @@ class Rig:
 def make_rig(tmp_path: Path) -> Iterator[Callable[..., Rig]]:
     rigs: list[Rig] = []
 
-    def make(clock: Callable[[], float] = time.monotonic, config: BridgeConfig = CONFIG) -> Rig:
-        rigs.append(Rig(tmp_path / f'plc{len(rigs)}', clock, config))
+    def make(clock: Callable[[], float] = time.monotonic, config: BridgeConfig = CONFIG,
+             plc_config: PlcConfig | None = None) -> Rig:
+        rigs.append(Rig(tmp_path / f'plc{len(rigs)}', clock, config, plc_config=plc_config))
         return rigs[-1]
     yield make
     for rig in rigs:
@@ -153,7 +168,7 @@ def test_enable_stays_off_until_the_first_set_point(rig: Rig) -> None:
 
 @pytest.mark.parametrize(('timeout', 'expected'), [
     # The shipped command_timeout: braking once older than LATE x 0.3 s (0.21 and 0.28 s, from
-    # the measured speed: the rig's wheel stands, to within 5 mm/s), zero once older than 0.3 s.
+    # the measured speed: the rig's wheel stands, STANDING), zero once older than 0.3 s.
     (0.3, [(0.5, 0.2, True)] * 3 + [(0.0, 0.2, True)] * 3),
     (1.0, [(0.5, 0.2, True)] * 6),                          # the config's, not fixed
 ])
@@ -161,7 +176,7 @@ def test_a_stale_set_point_gives_zero_speed_keeping_the_steering_never_earlier(
         make_rig: Callable[..., Rig], timeout: float,
         expected: list[tuple[float, float, bool]]) -> None:
     clock = WorkerClock()
-    rig = make_rig(clock)
+    rig = make_rig(clock, plc_config=STANDING)
     rig.frame(0)                                                    # ENABLE off, at t0
     rig.session.configure(replace(CONFIG, command_timeout=timeout))
     rig.session.submit(0.0, 0.2)                                    # standstill: the re-arm
@@ -456,13 +471,15 @@ def test_a_blocked_drive_command_stops_under_control_and_needs_a_zero_speed_comm
     start = len(rig.frames)
     rig.session.block('2 publishers on /drive_command: /intruder (gid 01.02)')
     rig.until(lambda: abs(rig.plc.actuators.v) < 1e-3, 'standstill')
-    stop = list(rig.frames[start:])
+    stop, wheel = list(rig.frames[start:]), list(rig.wheel_at_frames[start:])
     assert all(c.enable for c in stop)                              # a ramp, not ENABLE off
-    falls = [a.v - b.v for a, b in itertools.pairwise(stop)]
-    # The first stop frame may start lower, at the measured speed of a wheel that lags its
-    # command (plc.ramp.stop_start); from there on the ramp falls at fault_deceleration.
-    first = next(i for i, fall in enumerate(falls) if fall > 0.0)
-    assert max(falls[first + 1:]) <= CONFIG.fault_deceleration / CONFIG.send_rate + 1e-3
+    # Each frame slews toward zero from the sent speed or the wheel's measured one, whichever
+    # is slower (plc.ramp.stop_start): never more than one step of fault_deceleration below
+    # both. The measured speed is the last feedback's, at or above the wheel's now.
+    step = CONFIG.fault_deceleration / CONFIG.send_rate
+    for k in range(1, len(stop)):
+        assert stop[k].v >= min(stop[k - 1].v, wheel[k]) - step - 1e-3, (k, stop[k].v)
+    assert any(a.v - b.v > 0.5 * step for a, b in itertools.pairwise(stop))   # it ramps
     assert stop[-1].v == 0.0 and max_rate(speeds, rig.plc.cycle) <= 1.6
     snapshot = rig.session.snapshot()
     command = health_reports(snapshot)[1]
