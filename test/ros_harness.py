@@ -8,19 +8,20 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field
 import os
-import time
-from typing import Any, TypeVar
+from typing import Any, Generic, TypeVar
 
 from diagnostic_msgs.msg import DiagnosticArray
 from process_harness import Process
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.qos import QoSProfile
 from rclpy.task import Future
 from waiting import wait_until
 
 TIMEOUT = 15.0      # for conditions that normally hold within a second or two
 T = TypeVar('T')
+M = TypeVar('M')
 
 
 def namespace(tag: str) -> str:
@@ -103,14 +104,6 @@ class RosTestNode:
             action()
         self.executor.spin_once(timeout_sec=0.01)
 
-    def spin_for(self, seconds: float) -> None:
-        """Spin (at least once) for `seconds`."""
-        end = time.monotonic() + seconds
-        while True:
-            self.spin_once()
-            if time.monotonic() >= end:
-                return
-
     def spin_until(self, condition: Callable[[], T], what: str, timeout: float = TIMEOUT) -> T:
         """Spin until `condition()` is truthy; its value.
 
@@ -131,7 +124,32 @@ class RosTestNode:
         self.spin_until(lambda: not process.running, f'{process.name} to exit', timeout)
         return process.stop()
 
+    def listen(self, msg_type: type[M], topic: str, qos: QoSProfile | int = 10) -> Heard[M]:
+        """Every message of `topic` from now on, kept in order."""
+        return Heard(self, msg_type, topic, qos)
+
     def close(self) -> None:
         self.executor.shutdown()
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
+
+
+class Heard(Generic[M]):
+    """The messages of one topic a `RosTestNode` heard, in order.
+
+    For "nothing must happen" checks: wait for `next(n)` messages, a proof that the time of n
+    of them passed, then look at what they say.
+    """
+
+    def __init__(self, ros: RosTestNode, msg_type: type[M], topic: str,
+                 qos: QoSProfile | int = 10) -> None:
+        self.ros = ros
+        self.messages: list[M] = []
+        ros.node.create_subscription(msg_type, topic, self.messages.append, qos)
+
+    def next(self, count: int, what: str, timeout: float = TIMEOUT) -> list[M]:
+        """Spin until `count` more messages came; those that came meanwhile (at least count)."""
+        start = len(self.messages)
+        self.ros.spin_until(lambda: len(self.messages) >= start + count,
+                            f'{count} more {what}', timeout)
+        return self.messages[start:]

@@ -26,6 +26,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 from ros_harness import RosTestNode
 from rosbags.rosbag2 import Reader
 from sensor_msgs.msg import JointState
+from waiting import pause, wait_until
 import yaml
 
 from forklift_nav.bags.recovery import _salvage_mcap
@@ -141,13 +142,15 @@ def test_sigkill_leaves_a_bag_that_recover_rebuilds(tmp_path: Path, ros: RosTest
                                '--topics', 'counter', *ros_args(namespace))
     publisher, publish = _counter(ros, f'{namespace}/counter')
     ros.spin_until(lambda: publisher.get_subscription_count() >= 1, 'the recorder', 30.0)
-    sent: list[float] = []
-    deadline = time.monotonic() + 30.0
-    while len(sent) < 150 or _on_disk(bag, storage) < 100:   # keep publishing while it flushes
+    sent: list[float] = []                  # when each number went out
+
+    def publish_next() -> None:
         publish(len(sent))
         sent.append(time.monotonic())
-        time.sleep(0.01)
-        assert time.monotonic() < deadline, 'the recorder wrote nothing to disk'
+        pause()
+    # Publishing goes on while it flushes.
+    wait_until(lambda: len(sent) >= 150 and _on_disk(bag, storage) >= 100,
+               'the recorder to have 100 messages on disk', 30.0, publish_next)
     recorder.stop(signal.SIGKILL)
     killed_at = time.monotonic()
     assert not (bag / 'metadata.yaml').exists()

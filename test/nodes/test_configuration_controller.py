@@ -3,7 +3,10 @@
 A test node plays the truck on the x axis: the NAV200 driver (a pose every T), the PLC bridge
 (feedback at 20 Hz on the poses' time line: the drive follows the last command and the wheel
 rolls as far as the truck moves) and the user (goals, the services, parameter changes), and
-checks what the controller publishes.
+checks what the controller publishes. The poses go out at the NAV200's scans, a timer of
+period T: the controller's timeouts and its fault stops run on the steady clock, its rate
+limits and `pose_check.recovery_time` on the poses' stamps, and only stamps that keep pace
+with the steady clock exercise both as on the truck.
 """
 from __future__ import annotations
 
@@ -21,7 +24,7 @@ from rcl_interfaces.msg import Parameter as ParameterMsg
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import qos_profile_system_default, QoSProfile
-from ros_harness import namespace, RosTestNode
+from ros_harness import namespace, RosTestNode, TIMEOUT
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
@@ -76,6 +79,9 @@ class Rig(RosTestNode):
         self.feedback_pub = node.create_publisher(JointState, f'{self.ns}/drive_feedback', 10)
         self.feedback = True
         node.create_timer(0.05, self._publish_feedback)
+        self._fix: Pose2D | None = None           # the pose of the NAV200's next scan
+        self._fix_sent: PoseStamped | None = None
+        node.create_timer(T, self._on_scan)
         self.cancel = node.create_client(Trigger, f'{self.ns}/configuration_controller/cancel')
         self.accept = node.create_client(
             Trigger, f'{self.ns}/configuration_controller/accept_pose')
@@ -129,14 +135,28 @@ class Rig(RosTestNode):
         self.pose_pub.publish(msg)
         return msg
 
+    def _on_scan(self) -> None:
+        if self._fix is not None:
+            self._fix_sent, self._fix = self.send_pose(self._fix), None
+
+    def scan(self, pose: Pose2D) -> PoseStamped:
+        """`send_pose` at the NAV200's next scan (this node spins until then); the pose sent."""
+        self._fix, self._fix_sent = pose, None
+        return self.spin_until(lambda: self._fix_sent, "the NAV200's next scan")
+
     def answer(self, pose: Pose2D) -> JointState:
-        """`send_pose`; the command answering it (it comes in while this node spins)."""
-        msg = self.send_pose(pose)
+        """`scan`; the command answering it, once the status after it came too.
+
+        The controller publishes the command, then the status; both come while this node
+        spins, on their own topics.
+        """
+        msg = self.scan(pose)
         self.commands.clear()
+        statuses = len(self.statuses)
         answer = self.spin_until(lambda: next(
             (c for c in self.commands if c.header.stamp == msg.header.stamp), None),
             'the command answering a pose')
-        self.spin_for(T - 0.01)
+        self.spin_until(lambda: len(self.statuses) > statuses, 'the status after a pose')
         return answer
 
     def drive(self, samples: int, offset: float = 0.0) -> list[JointState]:
@@ -154,15 +174,17 @@ class Rig(RosTestNode):
         """A goal 3 m ahead of the truck put at (-3, 0); the 6th command once poses are trusted.
 
         The truck is carried there (its wheel does not turn) and `~/accept_pose` re-localises
-        it. The pause is longer than `pose_timeout`, so that the fixes always have to agree
-        for `pose_check.recovery_time` again, however slow the machine: a shorter one left
-        that to the scheduler.
+        it. The poses pause until the controller reports them stale (`pose_timeout`), so that
+        the fixes always have to agree for `pose_check.recovery_time` again, however slow the
+        machine.
         """
         self.start_x += -3.0 - self.x
         self.x = -3.0
         self.sent = self.wheels(), self.stamp_ns
         self.commands.clear()
-        self.spin_for(PARAMS['pose_timeout'] + 0.1)
+        self.statuses.clear()
+        self.spin_until(lambda: any('stale pose' in values(s)['faults'] for s in self.statuses),
+                        'the stale-pose fault while the truck is carried')
         self.accept_pose()
         self.send_goal(Pose2D(0.0, 0.0, 0.0))
         return self.drive(RECOVERY_POSES + 5)[-1]
@@ -172,7 +194,12 @@ class Rig(RosTestNode):
         assert self.result(self.accept.call_async(Trigger.Request()), 'the reply').success
 
     def status_values(self) -> dict[str, str]:
-        return {kv.key: kv.value for kv in self.statuses[-1].values}
+        return values(self.statuses[-1])
+
+    def goals_decided(self) -> int:
+        """Goals accepted and refused, as the last status counts them (0 before any)."""
+        last = values(self.statuses[-1]) if self.statuses else {}
+        return int(last.get('goals_accepted', 0)) + int(last.get('goals_refused', 0))
 
     def close(self) -> None:
         code = self.process.stop()
@@ -190,6 +217,10 @@ def rig(tmp_path_factory) -> Iterator[Rig]:
     finally:
         processes.stop_all()
 
+
+
+def values(status: DiagnosticStatus) -> dict[str, str]:
+    return {kv.key: kv.value for kv in status.values}
 
 
 def v_delta(command: JointState) -> tuple[float, float]:
@@ -237,25 +268,36 @@ def test_a_refused_goal_leaves_the_truck_as_it_was(rig: Rig, frame, goal, quater
 
 
 def test_a_flood_of_goals_writes_about_one_log_line_a_second(rig: Rig) -> None:
-    """1000 goals/s for 2 s, half of them refused: a few lines, and the goals counted.
+    """1000 goals/s, half of them refused: a few lines, and the goals counted.
 
-    The depth-10 queues drop most of the burst; hundreds still arrive.
+    The flood lasts until the log throttle (a line a second) has held lines back, of accepted
+    goals and of refused ones. The depth-10 queues drop most of the burst; hundreds still
+    arrive.
     """
     rig.send_goal(Pose2D(0.0, 0.0, 0.0))
-    rig.spin_for(1.1)                               # past the throttle's period
-    before = rig.process.output().count('goal ')
+    start = len(rig.process.output())
     goals = rig.status_values()
+    decided = rig.goals_decided()
     stamp_ns = rig.stamp_ns
-    for k in range(2000):
-        msg = rig.pose_msg(Pose2D(0.0, 0.001 * (k % 7), 0.0), 'map' if k % 2 else 'odom')
-        rig.stamp_ns = stamp_ns                     # goals do not move the poses' time line
-        rig.goal_pub.publish(msg)
-        if k % 50 == 0:
-            rig.spin_for(0.05)
-    rig.spin_for(0.5)
-    rig.send_goal(Pose2D(0.0, 0.0, 0.0))          # the last word, accepted
-    rig.spin_for(0.3)
-    lines = rig.process.output().count('goal ') - before
+    k = itertools.count()
+
+    def burst() -> None:
+        for n in itertools.islice(k, 50):           # never the last word's goal (y = 0)
+            msg = rig.pose_msg(Pose2D(0.0, 0.001 * (1 + n % 7), 0.0), 'map' if n % 2 else 'odom')
+            rig.stamp_ns = stamp_ns                 # goals do not move the poses' time line
+            rig.goal_pub.publish(msg)
+
+    flood = rig.node.create_timer(0.05, burst)      # 50 goals every 0.05 s
+    try:
+        rig.spin_until(lambda: rig.process.output()[start:].count('more in the last 1 s') >= 2
+                       and rig.goals_decided() >= decided + 200,
+                       'lines held back by the throttle, of accepted and of refused goals')
+    finally:
+        rig.node.destroy_timer(flood)
+    # The last word, accepted: its status comes after every goal of the flood (one queue).
+    rig.goal_pub.publish(rig.pose_msg(Pose2D(0.0, 0.0, 0.0)))
+    rig.spin_until(lambda: float(rig.status_values()['goal_y']) == 0.0, 'the last goal taken')
+    lines = rig.process.output()[start:].count('goal ')
     assert lines <= 8, rig.process.output()[-2000:]
     now = rig.status_values()
     assert (int(now['goals_accepted']) - int(goals['goals_accepted'])
@@ -299,15 +341,14 @@ def test_a_stale_pose_stops_the_truck_until_poses_return(rig: Rig) -> None:
 
 
 def test_a_stalled_controller_says_so_and_blames_no_input(rig: Rig) -> None:
-    """SIGSTOP for 0.375 s while the poses and the wheels go on: a stall, not a stale input."""
+    """SIGSTOP for 3 T, three scans, while poses and wheels go on: a stall, not a stale input."""
     v = v_delta(rig.start_driving())[0]
     assert v > 0.5
     faults_seen = int(rig.status_values()['faults_seen'])
     rig.process.proc.send_signal(signal.SIGSTOP)
     try:
-        for _ in range(3):                          # the truck rolls on as commanded
-            rig.send_pose(Pose2D(rig.x, 0.0, 0.0))
-            rig.spin_for(T)
+        for _ in range(3):                  # three scans; the truck rolls on as commanded
+            rig.scan(Pose2D(rig.x, 0.0, 0.0))
             rig.x += v * T
     finally:
         rig.process.proc.send_signal(signal.SIGCONT)
@@ -358,10 +399,12 @@ def guarded(tmp_path_factory) -> Iterator[Rig]:
         # Under load this node's name can reach the controller's graph later than its first
         # goal's grace (DISCOVERY_GRACE): the tests start once a goal has been taken. The
         # first status after a goal can come before the decision (a goal from a sender not
-        # yet seen waits for the tick), so the count of accepted goals tells.
+        # yet seen waits for the tick), so the counts of the goals decided tell.
         def taken() -> bool:
+            decided = r.goals_decided()
             r.send_goal(Pose2D(0.0, 0.0, 0.0))
-            r.spin_for(DISCOVERY_GRACE + 0.2)
+            r.spin_until(lambda: r.goals_decided() > decided, 'the goal decided',
+                         timeout=DISCOVERY_GRACE + TIMEOUT)
             return int(r.status_values()['goals_accepted']) > 0
 
         r.spin_until(taken, 'the controller to take a goal from this node')

@@ -11,7 +11,6 @@ from collections.abc import Iterator
 import importlib.util
 import math
 from pathlib import Path
-import time
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
@@ -84,15 +83,16 @@ class Rig(RosTestNode):
         """Publish one pose at 10 Hz, as the driver does, until it is drawn; the markers."""
         self.markers.clear()
         msg = pose_message(pose, frame, stamp_of(stamp_ns))
-        due = [0.0]
-
-        def drawn() -> MarkerArray | None:
-            if time.monotonic() >= due[0]:         # the first may go before the match
-                self.pose_pub.publish(msg)
-                due[0] = time.monotonic() + 0.1
-            return next((m for m in self.markers if 'footprint' in by_ns(m)
-                         and by_ns(m)['footprint'].pose.position.x == pose.x), None)
-        return self.spin_until(drawn, f'markers at {pose}')
+        self.pose_pub.publish(msg)
+        # Again every 0.1 s: the first may go before the match.
+        again = self.node.create_timer(0.1, lambda: self.pose_pub.publish(msg))
+        try:
+            return self.spin_until(lambda: next(
+                (m for m in self.markers if 'footprint' in by_ns(m)
+                 and by_ns(m)['footprint'].pose.position.x == pose.x), None),
+                f'markers at {pose}')
+        finally:
+            self.node.destroy_timer(again)
 
     def odom(self, pose: Pose2D, stamp_ns: int) -> None:
         msg = Odometry()
@@ -174,13 +174,16 @@ def test_map_odom_base_link_put_base_link_at_the_nav200_pose(rig):
     odom, nav200, t = Pose2D(0.5, -0.2, 0.3), Pose2D(2.0, 1.1, math.pi / 2), 1_000_000_000
     k = iter(range(10**6))
 
-    def both() -> bool:
-        n = next(k)
-        rig.odom(odom, t + n * 40_000_000)
-        rig.pose_pub.publish(pose_message(nav200, 'map', stamp_of(t + n * 40_000_000)))
-        rig.spin_for(0.05)
-        return ('map', 'odom') in seen and ('odom', 'base_link') in seen
-    rig.spin_until(both, 'map -> odom and odom -> base_link on /tf')
+    def publish() -> None:                  # as the controller and the driver, at 20 Hz
+        stamp_ns = t + next(k) * 40_000_000
+        rig.odom(odom, stamp_ns)
+        rig.pose_pub.publish(pose_message(nav200, 'map', stamp_of(stamp_ns)))
+    timer = rig.node.create_timer(0.05, publish)
+    try:
+        rig.spin_until(lambda: ('map', 'odom') in seen and ('odom', 'base_link') in seen,
+                       'map -> odom and odom -> base_link on /tf')
+    finally:
+        rig.node.destroy_timer(timer)
     assert seen[('odom', 'base_link')] == pytest.approx(odom)
     base_in_map = compose(seen[('map', 'odom')], seen[('odom', 'base_link')])
     assert base_in_map == pytest.approx(nav200)

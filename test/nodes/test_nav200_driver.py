@@ -26,6 +26,7 @@ from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import qos_profile_sensor_data, QoSProfile, ReliabilityPolicy
 from ros_harness import RosTestNode
 from sensor_msgs.msg import JointState
+from waiting import wait_until
 
 from forklift_nav import nav200
 from forklift_nav.core.geometry import (
@@ -179,10 +180,13 @@ def assert_poses_correct(ros: RosTestNode, log: PoseLog, emulator: Nav200Emulato
                          ordered: bool = True) -> None:
     # The emulator logs a reply just after writing it, so a pose can arrive a moment before
     # its log entry: wait for the log to catch up, then report whatever is still wrong.
-    deadline = time.monotonic() + 3.0
-    while (problems := pose_problems(log, emulator, ordered)) and time.monotonic() < deadline:
-        ros.spin_for(0.05)
-    assert not problems, '\n'.join(problems[:5])
+    problems: list[str] = []
+
+    def correct() -> bool:
+        problems[:] = pose_problems(log, emulator, ordered)
+        return not problems
+    wait_until(correct, 'every pose to match an intact reply', 3.0, ros.spin_once,
+               lambda: '\n' + '\n'.join(problems[:5]))
 
 
 def received_after(log: PoseLog, emulator: Nav200Emulator, index: int) -> int:

@@ -18,6 +18,7 @@ from rcl_interfaces.srv import SetParameters, SetParametersAtomically
 from rclpy.parameter import Parameter
 from ros_harness import namespace, RosTestNode
 import serial
+from waiting import wait_until
 
 from forklift_nav import nav200
 from forklift_nav.core.drive_joints import DriveJoints
@@ -125,10 +126,9 @@ class Nav200Client:
 
     def ask(self, request: Telegram) -> Telegram:
         self.port.write(request.encode())
-        deadline = time.monotonic() + 2.0
         items: list = []
-        while not items and time.monotonic() < deadline:
-            items += self.parser.feed(self.port.read(64))
+        wait_until(lambda: items, 'the reply', 2.0,
+                   lambda: items.extend(self.parser.feed(self.port.read(64))))
         assert len(items) == 1 and isinstance(items[0], Telegram), items
         return items[0]
 

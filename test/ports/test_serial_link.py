@@ -7,7 +7,7 @@ without sleeping.
 """
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 import itertools
 import os
 from pathlib import Path
@@ -16,6 +16,7 @@ import time
 
 from manual_clock import ManualClock
 import pytest
+from waiting import wait_until
 
 from forklift_nav.ports.parity_marks import ParityMarkDecoder
 from forklift_nav.ports.pty_device import PtyDevice
@@ -43,14 +44,18 @@ def link(device: PtyDevice, clock: ManualClock) -> Iterator[SerialLink]:
     port.close()
 
 
-def receive(link: SerialLink, size: int, timeout: float = 2.0) -> bytes:
-    """What the link reads until `size` bytes arrived (or `timeout` passed)."""
-    data = b''
-    deadline = time.monotonic() + timeout
-    while len(data) < size and time.monotonic() < deadline:
+def receive(link: SerialLink, size: int,
+            until: Callable[[], bool] | None = None) -> bytes:
+    """What the link reads until `size` bytes arrived, or `until()` holds; fails after 2 s."""
+    data = bytearray()
+
+    def read() -> None:
         if link.wait_readable(0.1):
-            data += link.read_available()
-    return data
+            data.extend(link.read_available())
+    wait_until(lambda: len(data) >= size or (until is not None and until()),
+               f'{size} bytes' if until is None else 'the end of the reading', 2.0, read,
+               lambda: repr(bytes(data)))
+    return bytes(data)
 
 
 def test_bytes_go_both_ways_and_are_counted(link: SerialLink, device: PtyDevice) -> None:
@@ -111,7 +116,7 @@ def test_a_vanished_port_is_reopened_after_the_back_off(
         link: SerialLink, device: PtyDevice, clock: ManualClock) -> None:
     assert link.ensure_open()
     device.unplug()                                                # the adapter is pulled
-    assert receive(link, 1, timeout=0.5) == b''
+    assert receive(link, 1, until=lambda: not link.is_open) == b''   # a read finds it gone
     assert not link.is_open
     assert 'failed' in link.faults.active['port'] and link.faults.count('port') == 1
     assert not link.ensure_open() and link.faults.count('port') == 1   # waits its back-off

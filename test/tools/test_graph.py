@@ -11,8 +11,11 @@ from pathlib import Path
 import signal
 import time
 
+from geometry_msgs.msg import PoseStamped
 from process_harness import Processes, ros_args, running
 import pytest
+from rclpy.duration import Duration
+from rclpy.qos import qos_profile_sensor_data
 from ros_harness import namespace, RosTestNode
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
@@ -20,12 +23,14 @@ from std_srvs.srv import SetBool
 from forklift_nav.core.drive_joints import DriveJoints
 from forklift_nav.core.geometry import wrap_angle
 from forklift_nav.core.parameters import CONTROLLER
-from forklift_nav.ros.messages import drive_command_message
+from forklift_nav.ros.messages import drive_command_message, planar_pose
+from forklift_nav.sim.parameters import PLANT_SIMULATOR
 from forklift_nav.tools.bringup import build_parser, Graph, Observer
 from forklift_nav.tools.send_goal import goal_message
 
 pytestmark = pytest.mark.dds
 PARAMS = CONTROLLER.resolve()
+TRUTH_RATE = PLANT_SIMULATOR['true_pose_rate'].default      # [Hz] sim/true_pose (no drill)
 
 
 class Truck:
@@ -40,6 +45,9 @@ class Truck:
         self.goals = Processes(log_dir / tag)
         self.tester = tester
         self.watch = Observer(tester.node, self.ns, DriveJoints.from_params(PARAMS))
+        # Counted, so that a check that the truck stands waits for truth samples, not a time.
+        self.truths = tester.listen(PoseStamped, f'{self.ns}/sim/true_pose',
+                                    qos_profile_sensor_data)
         self.cable = tester.node.create_client(SetBool,
                                                f'{self.ns}/plant_simulator/nav200_connected')
         # A pose received means the driver's publisher is discovered, not only the simulator's.
@@ -58,6 +66,10 @@ class Truck:
 
     def speed(self) -> float:
         return abs(self.watch.feedback[0])
+
+    def next_truths(self, seconds: float, what: str) -> list[tuple[float, float, float]]:
+        """The true poses of the next `seconds` of truth samples (waiting for them)."""
+        return [planar_pose(m) for m in self.truths.next(round(seconds * TRUTH_RATE), what)]
 
     def set_nav200_cable(self, plugged: bool) -> None:
         self.tester.spin_until(self.cable.service_is_ready, 'the cable service')
@@ -88,13 +100,13 @@ def test_backward_then_forward_goals_are_reached(truck: Truck) -> None:
     modes.clear()
     assert truck.send_goal('0', '0', '0') == 0
     assert 'backward' in modes and 'forward' not in modes
-    truck.tester.spin_for(0.3)
+    truck.next_truths(0.3, 'true poses after the goal')       # the truth after the report
     xy, yaw = truck.error_to((0.0, 0.0, 0.0))
     assert xy <= PARAMS['xy_tolerance'] and yaw <= PARAMS['yaw_tolerance']
     modes.clear()
     assert truck.send_goal('2.5', '-0.4', '-10', '--degrees') == 0
     assert 'forward' in modes and 'backward' not in modes
-    truck.tester.spin_for(0.3)
+    truck.next_truths(0.3, 'true poses after the goal')
     xy, yaw = truck.error_to((2.5, -0.4, math.radians(-10)))
     assert xy <= PARAMS['xy_tolerance'] and yaw <= PARAMS['yaw_tolerance']
 
@@ -102,8 +114,9 @@ def test_backward_then_forward_goals_are_reached(truck: Truck) -> None:
 def test_a_refused_goal_leaves_the_truck_as_it_was(truck: Truck) -> None:
     before = truck.watch.true_pose
     assert truck.send_goal('1', '1', '0', '--frame', 'odom', timeout=10.0) == 1
-    truck.tester.spin_for(1.0)
-    assert truck.watch.true_pose == pytest.approx(before, abs=2e-3)   # friction dither only
+    # A second of truth samples after the refusal: a taken goal would have moved the truck.
+    for pose in truck.next_truths(1.0, 'true poses after the refusal'):
+        assert pose == pytest.approx(before, abs=2e-3)                 # friction dither only
     assert truck.speed() < 1e-3
 
 
@@ -115,8 +128,8 @@ def test_a_pulled_nav200_cable_stops_the_truck_and_it_resumes(truck: Truck) -> N
     assert 'stale pose' in truck.watch.status.message
     truck.tester.spin_until(lambda: truck.speed() < 0.01, 'the truck to stop', timeout=5.0)
     stopped = truck.watch.true_pose
-    truck.tester.spin_for(1.0)
-    assert math.dist(truck.watch.true_pose[:2], stopped[:2]) < 0.01
+    for pose in truck.next_truths(1.0, 'true poses of the stopped truck'):
+        assert math.dist(pose[:2], stopped[:2]) < 0.01
     truck.set_nav200_cable(True)
     truck.tester.spin_until(lambda: truck.watch.status.level == b'\x00', 'poses again',
                             timeout=20.0)
@@ -126,27 +139,41 @@ def test_a_pulled_nav200_cable_stops_the_truck_and_it_resumes(truck: Truck) -> N
 
 
 def test_a_foreign_drive_command_publisher_does_not_move_the_idle_truck(truck: Truck) -> None:
-    """A stray publisher at 20 Hz asking for 1 m/s: the bridge blocks it, the truck stands."""
+    """A stray publisher at 20 Hz asking for 1 m/s: the bridge blocks it, the truck stands.
+
+    One command at each truth sample (20 Hz), 60 of them, every one acknowledged by its
+    readers (the bridge among them); the truth samples meanwhile and just after are judged.
+    """
     truck.tester.spin_until(lambda: truck.speed() < 1e-3, 'the truck to stand', timeout=20.0)
     before = truck.watch.true_pose
     intruder = RosTestNode('intruder')
     joints = DriveJoints.from_params(PARAMS)
     pub = intruder.node.create_publisher(JointState, f'{truck.ns}/drive_command', 10)
-    moved = 0.0
+    commands = 60
     try:
         # A new participant may take a while to be matched on a loaded machine: from then on.
         truck.tester.spin_until(lambda: pub.get_subscription_count() >= 1,
                                 'the intruder matched by the bridge')
-        end = time.monotonic() + 3.0
-        while time.monotonic() < end:
-            pub.publish(drive_command_message(joints, 1.0, 0.0,
-                                              intruder.node.get_clock().now().to_msg()))
-            truck.tester.spin_for(0.05)
-            moved = max(moved, math.dist(truck.watch.true_pose[:2], before[:2]))
+        first = len(truck.truths.messages)
+        sent = 0
+
+        def commanded() -> bool:
+            nonlocal sent
+            while sent < min(commands, len(truck.truths.messages) - first):
+                pub.publish(drive_command_message(joints, 1.0, 0.0,
+                                                  intruder.node.get_clock().now().to_msg()))
+                sent += 1
+            return sent == commands
+        truck.tester.spin_until(commanded, f'{commands} truth samples, a command at each',
+                                timeout=30.0)
+        assert pub.wait_for_all_acked(Duration(seconds=10.0))
+        truck.next_truths(0.3, 'true poses after the last foreign command')
         assert truck.watch.status.level == b'\x02'
         assert 'foreign commander' in truck.watch.status.message
     finally:
         intruder.close()
+    moved = max(math.dist(planar_pose(m)[:2], before[:2])
+                for m in truck.truths.messages[first:])
     print(f'foreign drive_command at 20 Hz for 3 s: the idle truck moved {moved * 1e3:.1f} mm')
     assert moved <= 0.05
 
@@ -195,5 +222,5 @@ def test_ctrl_c_on_bringup_stops_the_graph_and_leaves_a_zero_command(
     assert tester.spin_until_exit(bringup, 40.0) == 130, bringup.output()
     left = running(f'__ns:={ns}')
     assert left == '', f'processes left behind: {left}'
-    tester.spin_for(0.5)
-    assert watch.command[0] == 0.0          # the controller's last words
+    # The controller's last words: a zero, held until its readers acknowledged it.
+    tester.spin_until(lambda: watch.command[0] == 0.0, "the controller's zero last words")

@@ -458,8 +458,8 @@ except (KeyboardInterrupt, ExternalShutdownException):
 
 TALKER = """
 import sys
-import time
 import rclpy
+from rclpy.executors import ExternalShutdownException
 from sensor_msgs.msg import JointState
 rclpy.init(args=sys.argv)
 node = rclpy.create_node(sys.argv[1])       # the enclave's node: its services are granted
@@ -468,13 +468,21 @@ try:
 except Exception as exc:
     print('refused:', str(exc).splitlines()[0], flush=True)
     sys.exit(3)
-end = time.monotonic() + float(sys.argv[2])
+count, sent = int(sys.argv[2]), []
+
+
+def talk():                                 # a command every 0.1 s, `count` of them
+    publisher.publish(JointState(name=[sys.argv[1]]))
+    sent.append(True)
+
+
+node.create_timer(0.1, talk)
 try:
-    while time.monotonic() < end:
-        publisher.publish(JointState(name=[sys.argv[1]]))
-        time.sleep(0.1)
-except KeyboardInterrupt:
+    while len(sent) < count:
+        rclpy.spin_once(node)
+except (KeyboardInterrupt, ExternalShutdownException):
     pass
+print('published', len(sent), flush=True)
 """
 
 
@@ -508,13 +516,14 @@ def test_a_non_controller_enclave_cannot_reach_drive_command(tmp_path, processes
     listener = start(LISTENER, 'listener', 'plc_bridge')
     listener.wait_until(lambda: 'listening' in listener.output(), 'the listener', 30.0)
     controller = start(TALKER, 'controller', 'configuration_controller',
-                       'configuration_controller', '30')
+                       'configuration_controller', '300')
     listener.wait_until(lambda: 'heard configuration_controller' in listener.output(),
                         "the controller's command (security set up right)", 30.0)
     controller.stop()
-    intruder = start(TALKER, 'intruder', 'nav200_driver', 'nav200_driver', '5')
+    # Refused its publisher, or unheard for the 50 commands it sends (5 s).
+    intruder = start(TALKER, 'intruder', 'nav200_driver', 'nav200_driver', '50')
     code = intruder.wait(timeout=30.0)
-    assert code == 3 or 'heard nav200_driver' not in listener.output(), intruder.output()
+    assert code == 3 or 'published 50' in intruder.output(), intruder.output()
     assert 'heard nav200_driver' not in listener.output()
 
 
