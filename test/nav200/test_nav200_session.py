@@ -2,7 +2,7 @@
 
 The emulated truck moves 1 cm in x per position reply, so every fix names the reply it came
 from, and the emulator's own log (`sent_positions`, its request lines) is the truth: which
-replies were intact, what was asked. The session's time is a `SessionClock` that only the test
+replies were intact, what was asked. The session's time is a `WorkerClock` that only the test
 moves, so that its rules (poll slots, reply timeouts, ages, re-open back-off, log throttling)
 are checked at exact times and not on this machine's scheduling: `Rig.until` hands out the
 next poll slot each time the session has ended one, a dropped reply times out at the session's
@@ -22,7 +22,7 @@ import threading
 import time
 from typing import TypeVar
 
-from manual_clock import ManualClock
+from manual_clock import WorkerClock
 import pytest
 from waiting import pause, wait_until
 
@@ -46,36 +46,9 @@ HEADING = 0.5
 HOLD = 0.3
 LOOK = 0.005  # [s] the longest the link waits for the port without looking for a `late` order
 SETUP_REQUESTS = frozenset({'SA', 'PA', 'PN', 'PL'})  # those the emulator's setup_delay holds
-
-
-class SessionClock(ManualClock):
-    """A `ManualClock` for the session and its link that counts the reads of the session's worker.
-
-    Both the test and the worker (through `SessionLink`) move it, hence the lock.
-    """
-
-    def __init__(self) -> None:
-        super().__init__()
-        self.worker_reads = 0
-        self._lock = threading.Lock()
-
-    def __call__(self) -> float:
-        if threading.current_thread().name == 'nav200-session':
-            self.worker_reads += 1   # only the worker writes it
-        return self.now
-
-    def advance(self, seconds: float) -> None:
-        with self._lock:
-            super().advance(seconds)
-
-    def settle(self, reads: int = 5) -> None:
-        """Wait until the worker has read the clock `reads` more times.
-
-        After a fix, five reads take the worker past its end of the slot (`_announce`), its
-        look at the next slot and, were that due, the write of the next request.
-        """
-        target = self.worker_reads + reads
-        wait_until(lambda: self.worker_reads >= target, f'{reads} looks at the clock')
+# After a fix, five reads take the worker past its end of the slot (`_announce`), its look at
+# the next slot and, were that due, the write of the next request.
+SETTLE_READS = 5
 
 
 class SessionLink(SerialLink):
@@ -97,7 +70,7 @@ class SessionLink(SerialLink):
         self._late_lock = threading.Lock()
 
     def late(self, seconds: float | None = None) -> None:
-        assert isinstance(self.session_clock, SessionClock), 'the wall clock cannot be moved'
+        assert isinstance(self.session_clock, WorkerClock), 'the wall clock cannot be moved'
         with self._late_lock:
             self._late = (seconds,)
 
@@ -112,7 +85,7 @@ class SessionLink(SerialLink):
         for _ in range(max(1, math.ceil(timeout / LOOK))):
             with self._late_lock:
                 late, self._late = self._late, None
-            if late is not None and isinstance(self.session_clock, SessionClock):
+            if late is not None and isinstance(self.session_clock, WorkerClock):
                 seconds = late[0]
                 self.session_clock.advance(
                     self._timeout_of(self.sent[-1][1]) if seconds is None else seconds)
@@ -130,7 +103,7 @@ class Rig:
     emulator holds back a setup reply (its `setup_delay`, `HOLD`).
     """
 
-    def __init__(self, path: str, config: DriverConfig, clock: SessionClock | None, *,
+    def __init__(self, path: str, config: DriverConfig, clock: WorkerClock | None, *,
                  expire_drops: bool, slow_setup: float | None) -> None:
         self.path, self.clock = path, clock
         self.expire_drops, self.slow_setup = expire_drops, slow_setup
@@ -281,7 +254,7 @@ class Rig:
 def make(tmp_path) -> Iterator[Callable[..., Rig]]:
     """`make(config, wall_clock=, expire_drops=, slow_setup=, port_missing=, **emulator_options)`.
 
-    An emulator and a session, started; on a `SessionClock` unless `wall_clock`.
+    An emulator and a session, started; on a `WorkerClock` unless `wall_clock`.
     `port_missing=True` starts no emulator. At teardown all are stopped, and their threads and
     ptys gone.
     """
@@ -291,7 +264,7 @@ def make(tmp_path) -> Iterator[Callable[..., Rig]]:
                 expire_drops: bool = True, slow_setup: float | None = None,
                 port_missing: bool = False, **emulator_options: object) -> Rig:
         rig = Rig(str(tmp_path / f'nav200_{len(made)}'), config,
-                  None if wall_clock else SessionClock(), expire_drops=expire_drops,
+                  None if wall_clock else WorkerClock('nav200-session'), expire_drops=expire_drops,
                   slow_setup=slow_setup)
         made.append(rig)
         if not port_missing:
@@ -343,7 +316,7 @@ def test_polls_at_the_configured_rate_and_a_late_slot_restarts_the_schedule(make
         count = len(rig.polled())
         clock.advance(moment - 0.01 - clock.now)
         wait_until(lambda: len(rig.fixes) >= count, 'the fix of the last poll')
-        clock.settle()
+        clock.wait_reads(SETTLE_READS)
         assert len(rig.polled()) == count, f'a poll before the slot at {moment}'
         clock.advance(0.02)
         wait_until(lambda: len(rig.polled()) > count, f'the poll of the slot at {moment}')
@@ -362,7 +335,7 @@ def test_polls_at_the_configured_rate_and_a_late_slot_restarts_the_schedule(make
     late = start + 7 * period + 0.01 + 0.15
     wait_until(lambda: len(rig.polled()) == 9, 'the poll after the late reply')
     wait_until(lambda: len(rig.fixes) == 9, 'its fix')
-    clock.settle()
+    clock.wait_reads(SETTLE_READS)
     assert rig.polled()[7:] == pytest.approx([start + 7 * period + 0.01, late])
     poll_at(late + period)
     assert rig.polled()[9:] == pytest.approx([late + period + 0.01])

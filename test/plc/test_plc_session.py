@@ -15,11 +15,10 @@ from dataclasses import replace
 import itertools
 import math
 from pathlib import Path
-import threading
 import time
 from typing import TypeVar
 
-from manual_clock import ManualClock
+from manual_clock import WorkerClock
 import pytest
 from waiting import pause, wait_until
 
@@ -38,36 +37,6 @@ SUBMIT_PERIOD = 0.1     # [s] the controller's drive_command period
 T = TypeVar('T')
 # A PLC whose ramp generator never leaves 0 m/s: its wheel stands, however long a step takes.
 STANDING = replace(PlcConfig.from_config(), a_stop=0.0)
-
-
-class WorkerClock(ManualClock):
-    """A `ManualClock` that counts its reads by other threads (the session's worker)."""
-
-    def __init__(self) -> None:
-        super().__init__()
-        self._worker_reads = 0
-        self._changed = threading.Condition()
-
-    def __call__(self) -> float:
-        with self._changed:
-            if threading.current_thread() is not threading.main_thread():
-                self._worker_reads += 1
-                self._changed.notify_all()
-            return super().__call__()
-
-    def advance(self, seconds: float) -> None:
-        with self._changed:
-            super().advance(seconds)
-
-    def wait_worker_reads(self, count: int) -> None:
-        """Wait until the worker has read the clock `count` more times.
-
-        With the port closed it reads it once per pass, so after two reads it has acted on
-        the current time.
-        """
-        with self._changed:
-            target = self._worker_reads + count
-            assert self._changed.wait_for(lambda: self._worker_reads >= target, TIMEOUT)
 
 
 class Rig:
@@ -206,10 +175,10 @@ def test_a_vanished_port_is_reopened_with_doubling_back_off(
     # From the loss, then from each failed attempt: 0.1 s doubling up to 1 s.
     for gap in (0.1, 0.1, 0.2, 0.4, 0.8, 1.0, 1.0):
         clock.advance(gap - 0.01)
-        clock.wait_worker_reads(2)
+        clock.wait_reads(2)
         assert rig.session.snapshot().port_errors == errors, f'retried before {gap} s'
         clock.advance(0.02)
-        clock.wait_worker_reads(2)
+        clock.wait_reads(2)
         errors += 1
         assert rig.session.snapshot().port_errors == errors, f'no retry after {gap} s'
     assert rig.logged('PLC port down') == 1
