@@ -1,53 +1,58 @@
 """The outer loop: from a measured pose and a goal pose to (v_d, delta_d), once per sample T.
 
-`ConfigurationController` is the state machine around the laws of `control_laws`:
+`ConfigurationController` runs one phase at a time (`core.phase`; the table of transitions is
+there):
 
-- a goal arrives: the travel direction is chosen from the goal's side, (37)-(38), and kept; it
-  flips only when |alpha| of the travel direction has been past pi/2 by `direction_hysteresis`
-  for `direction_confirm` samples, so pose noise near |alpha| = pi/2 cannot make it chatter;
-- driving: the nominal or robust law, on the fix blended with the wheel odometry
-  (`core.pose_filter`), the wheel kept on its side near +-pi/2 (`keep_wheel_side`) and no
-  faster than the truck stops within rho; a truck stalled at the alpha = +-pi/2 equilibrium is
-  pushed off it at `escape_speed` for `escape_time` (Remark 2); a drive that has not brought
-  rho below 90 % of its best for `progress_timeout` falls back to the final approach's moves,
-  whatever the distance, so that no start can keep the truck circling;
-- final approach, within `final_radius` of the goal position (`core.final_approach`): the
-  truck stands and averages fixes (`core.pose_estimate`) until their bound decides, so their
-  number follows the tolerance and the sensor's noise (a tolerance that would need more than
-  `max_hold_time` of them is refused), and moves in steps the wheel odometry measures;
-- reached: the estimate within both tolerances by its bound, after `settle_time` standing; the
-  command is zero and stays zero until the next goal, so the truck does not wander at the
-  goal. A truck pushed far from the goal before that drives with the laws again (Remark 4).
+| phase (module) | mode(s) | what it does |
+|---|---|---|
+| `Starting` (law_phases) | starting | chooses the travel direction, (37)-(38) |
+| `LawDrive` (law_phases) | forward, backward | the laws; a `ProgressChecker` watches it |
+| `Escaping` (law_phases) | escaping | Remark 2: off the alpha = +-pi/2 stall |
+| `Holding` (dock_phases) | holding | stands, fuses fixes until a `GoalChecker` decides |
+| `Aligning` (dock_phases) | aligning | turns in place to face the goal point or heading |
+| `Approaching` (dock_phases) | approaching | drives straight onto the goal point |
+| `TurningInPlace` (dock_phases) | turning in place | to the goal heading (Remarks 1, 4) |
+| `Settling` (dock_phases) | settling | stands `settle_time`: reached, or a move |
 
-`final_radius = 0` leaves the laws alone all the way, as the paper simulates them: on the raw
-fixes, without the final approach, the speed cap near the goal or `keep_wheel_side`.
-Plain Python, no ROS: the `configuration_controller` node feeds it poses and goals.
+Idle (no goal), reached (zero until the next goal) and stopped by fault (the supervisor's
+stops, `fault`) take no samples: the command ramps to zero. A truck pushed far from the goal
+before it is reached drives with the laws again (Remark 4). The laws steer by the fix blended
+with the wheel odometry (`core.pose_filter`); the final approach carries its estimate by the
+odometry. `final_radius = 0` leaves the laws alone all the way, as the paper simulates them:
+on the raw fixes, without the final approach, the speed cap near the goal or
+`keep_wheel_side`. Plain Python, no ROS: the `configuration_controller` node feeds it poses
+and goals through `core.supervisor`.
 """
 from __future__ import annotations
 
-import math
 from typing import NamedTuple
 
-from forklift_nav.core.control_laws import configuration_law, DriveCommand, keep_wheel_side
+from forklift_nav.core.control_laws import DriveCommand
 from forklift_nav.core.controller_config import ControllerConfig
-from forklift_nav.core.final_approach import FinalApproach
+from forklift_nav.core.dock_phases import Aligning, Approaching, Holding, Settling, TurningInPlace
 from forklift_nav.core.geometry import Pose2D, relative
+from forklift_nav.core.law_phases import Escaping, LawDrive, Starting
 from forklift_nav.core.limits import limit_command, stop_command
 from forklift_nav.core.modes import DRIVING, INACTIVE, Mode
-from forklift_nav.core.navigation import (
-    FORWARD,
-    goal_region,
-    navigation_variables,
-    NavigationVariables,
-    virtual_angles,
-)
+from forklift_nav.core.navigation import navigation_variables, NavigationVariables
 from forklift_nav.core.odometry import roll
-from forklift_nav.core.pose_estimate import PoseEstimate
+from forklift_nav.core.phase import Phase, PhaseContext, PoseSample, TRANSITIONS
 from forklift_nav.core.pose_filter import PoseFilter
 
-__all__ = ['ConfigurationController', 'ControllerStatus', 'Mode']
+__all__ = ['ConfigurationController', 'ControllerStatus', 'Mode', 'TransitionError']
 
 ORIGIN = Pose2D(0.0, 0.0, 0.0)
+
+
+class TransitionError(RuntimeError):
+    """A phase asked for a transition that `core.phase.TRANSITIONS` does not have."""
+
+
+class _Inactive(Phase):
+    """Idle, reached or stopped: no samples, the command ramps to zero."""
+
+    def __init__(self, mode: Mode) -> None:
+        self.mode = mode
 
 
 class ControllerStatus(NamedTuple):
@@ -64,52 +69,70 @@ class ControllerStatus(NamedTuple):
         return self.mode is Mode.REACHED
 
 
-class ConfigurationController(FinalApproach):
+class ConfigurationController:
     """Call `set_goal` when a goal arrives and `step` with every measured pose (period T)."""
 
     def __init__(self, config: ControllerConfig) -> None:
-        self.config = config
-        self.goal: Pose2D | None = None
-        self.mode = Mode.IDLE
-        self.direction = FORWARD
-        self.command = DriveCommand(0.0, 0.0)
-        self.direction_flips = 0
-        self._direction_pending = False
-        self._past_boundary = 0
-        self._stalled = 0
-        self._countdown = 0
-        self._best_rho = math.inf
-        self._no_progress = 0
-        self._forced = False    # final approach entered by the progress watchdog
-        self._target = 0.0      # heading to turn to in the final approach
-        self._approach_direction = FORWARD
-        self._along_goal = False    # the move turns to the goal heading and drives along it
-        self._estimate = PoseEstimate(config.sigma_xy, config.sigma_theta)
-        self._stand_fixes = 0   # fixes fused since O_b last moved
-        self._fixes_here = 0    # fixes fused in the present stand or settle
-        self._steered = 0       # periods the steering command has stood at the move's angle
+        self.ctx = PhaseContext(config)
+        drive = LawDrive()
+        self._phases: dict[Mode, Phase] = {
+            Mode.STARTING: Starting(), Mode.FORWARD: drive, Mode.BACKWARD: drive,
+            Mode.ESCAPING: Escaping(), Mode.HOLDING: Holding(), Mode.ALIGNING: Aligning(),
+            Mode.APPROACHING: Approaching(), Mode.TURNING: TurningInPlace(),
+            Mode.SETTLING: Settling(),
+            **{m: _Inactive(m) for m in INACTIVE}}
+        self.phase = self._phases[Mode.IDLE]
+        self.transitions: set[tuple[Mode, Mode]] = set()    # every one taken, for the tests
         self._odometry: Pose2D | None = None
         self._pose_filter = PoseFilter()
         self._reached_before_fault = False
 
+    @property
+    def config(self) -> ControllerConfig:
+        """The gains, limits and tolerances."""
+        return self.ctx.config
+
+    @property
+    def goal(self) -> Pose2D | None:
+        """The goal driven to (None: none)."""
+        return self.ctx.goal
+
+    @property
+    def command(self) -> DriveCommand:
+        """The last command."""
+        return self.ctx.command
+
+    @property
+    def direction(self) -> int:
+        """The travel direction of the laws, FORWARD (1) or BACKWARD (-1)."""
+        return self.ctx.direction
+
+    @property
+    def direction_flips(self) -> int:
+        """How often the laws' drive has turned its travel direction round."""
+        return self.ctx.direction_flips
+
+    @property
+    def mode(self) -> Mode:
+        """The phase's mode, as the status shows it."""
+        return self.phase.mode
+
     def reconfigure(self, config: ControllerConfig) -> None:
         """Take new gains, limits or tolerances; the goal and the mode are kept."""
-        self.config = config
-        self._estimate.sigma_xy, self._estimate.sigma_theta = config.sigma_xy, config.sigma_theta
+        self.ctx.reconfigure(config)
 
     def set_goal(self, goal: Pose2D) -> None:
         """A new goal replaces the old one; the direction is chosen at the next pose."""
-        self.goal = goal
+        self.ctx.goal = goal
+        self.ctx.forced = False
         self._reached_before_fault = False
-        self.mode = Mode.STARTING
-        self._direction_pending = True
-        self._forced = False
+        self._switch(Mode.STARTING, None)
 
     def cancel(self) -> None:
         """Forget the goal and stop."""
-        self.goal = None
+        self.ctx.goal = None
         self._reached_before_fault = False
-        self.mode = Mode.IDLE
+        self._switch(Mode.IDLE, None)
 
     def fault(self, dt: float | None = None, measured_v: float | None = None) -> DriveCommand:
         """A fault stop: decelerate at `limits.fault_deceleration` over `dt` (None: T).
@@ -120,9 +143,9 @@ class ConfigurationController(FinalApproach):
         """
         if self.mode is not Mode.STOPPED:
             self._reached_before_fault = self.mode is Mode.REACHED
-        self.mode = Mode.STOPPED
-        self.command = stop_command(self.command, self.config.limits, self._interval(dt),
-                                    measured_v)
+        self._switch(Mode.STOPPED, None)
+        self.ctx.command = stop_command(self.command, self.config.limits, self._interval(dt),
+                                        measured_v)
         return self.command
 
     def seed(self, measured: DriveCommand) -> None:
@@ -132,7 +155,7 @@ class ConfigurationController(FinalApproach):
         end of a fault): the last command says nothing of where a restarted bridge, a tripped
         PLC or a hand on the steering left the wheel.
         """
-        self.command = measured
+        self.ctx.command = measured
 
     def resume(self) -> None:
         """Leave a fault stop: go on to the goal, choosing the direction anew.
@@ -143,10 +166,9 @@ class ConfigurationController(FinalApproach):
         if self.mode is not Mode.STOPPED:
             return
         if self._reached_before_fault:
-            self.mode = Mode.REACHED
+            self._switch(Mode.REACHED, None)
         else:
-            self.mode = Mode.IDLE if self.goal is None else Mode.STARTING
-            self._direction_pending = True
+            self._switch(Mode.IDLE if self.goal is None else Mode.STARTING, None)
 
     def step(self, pose: Pose2D, dt: float | None = None,
              odometry: Pose2D | None = None) -> ControllerStatus:
@@ -159,21 +181,43 @@ class ConfigurationController(FinalApproach):
         stamp: the final approach carries its estimate by it. Without it, the commands are
         dead-reckoned instead, which the drive's lag makes centimetres worse.
         """
-        interval = self._interval(dt)
+        ctx, interval = self.ctx, self._interval(dt)
         motion = self._motion(odometry, dt)
-        if self.goal is None or self.mode in INACTIVE:
-            self.command = stop_command(self.command, self.config.limits, interval)
-            nav = None if self.goal is None else navigation_variables(pose, self.goal)
-            return ControllerStatus(self.mode, self.command, nav, self.direction)
-        nav = navigation_variables(self._steering_pose(pose, motion), self.goal)
-        if self._direction_pending:
-            self._start(nav)
-        wanted = self._wanted(pose, nav, motion)
+        if ctx.goal is None or self.mode in INACTIVE:
+            ctx.command = stop_command(ctx.command, self.config.limits, interval)
+            nav = None if ctx.goal is None else navigation_variables(pose, ctx.goal)
+            return ControllerStatus(self.mode, ctx.command, nav, ctx.direction)
+        nav = navigation_variables(self._steering_pose(pose, motion), ctx.goal)
+        sample = PoseSample(pose, nav, motion)
+        while True:
+            before = self.mode
+            wanted, following = self.phase.step(ctx, sample)
+            self._switch(following, sample, before)
+            if wanted is not None:
+                break
         if self.mode is Mode.REACHED:
-            self.command = DriveCommand(0.0, self.command.delta)
+            ctx.command = DriveCommand(0.0, ctx.command.delta)
         else:
-            self.command = limit_command(wanted, self.command, self.config.limits, interval)
-        return ControllerStatus(self.mode, self.command, nav, self.direction)
+            ctx.command = limit_command(wanted, ctx.command, self.config.limits, interval)
+        return ControllerStatus(self.mode, ctx.command, nav, ctx.direction)
+
+    def _switch(self, mode: Mode, sample: PoseSample | None, before: Mode | None = None) -> None:
+        """From `before` (the mode now) to `mode`, entering its phase if it is another.
+
+        A drive's direction flip (forward <-> backward) stays in its phase.
+        """
+        before = self.mode if before is None else before
+        if mode is before:
+            return
+        if mode not in TRANSITIONS[before]:
+            raise TransitionError(f'{before.value} -> {mode.value} is not a transition')
+        self.transitions.add((before, mode))
+        phase = self._phases[mode]
+        if phase is not self.phase:
+            if isinstance(phase, LawDrive):
+                phase.ask(mode)
+            phase.enter(self.ctx, sample, before)
+            self.phase = phase
 
     def _motion(self, odometry: Pose2D | None, dt: float | None) -> Pose2D:
         """How O_b moved since the last sample, in its own frame at that sample."""
@@ -201,74 +245,3 @@ class ConfigurationController(FinalApproach):
         """The time the limits act over: dt within [0, T], T when unknown."""
         period = self.config.gains.period
         return period if dt is None or dt > period else dt if dt > 0.0 else 0.0
-
-    # --- driving with the laws -----------------------------------------------------------
-
-    def _start(self, nav: NavigationVariables) -> None:
-        self._direction_pending = False
-        if nav.rho < self.config.final_radius:
-            self._hold()
-            return
-        self.direction = goal_region(nav.alpha)                                  # (37)-(38)
-        self.mode = Mode.FORWARD if self.direction == FORWARD else Mode.BACKWARD
-        self._past_boundary = self._stalled = self._no_progress = 0
-        self._best_rho = nav.rho
-
-    def _wanted(self, pose: Pose2D, nav: NavigationVariables, motion: Pose2D) -> DriveCommand:
-        cfg = self.config
-        if self.mode in DRIVING:
-            self._watch_progress(nav.rho)
-            if nav.rho < cfg.final_radius or self._forced:
-                self._hold()
-        if self.mode not in DRIVING and self.mode is not Mode.ESCAPING:
-            return self._final_approach(pose, motion)
-        if self.mode is Mode.ESCAPING:
-            self._countdown -= 1
-            if self._countdown <= 0:
-                self._start(nav)
-            return DriveCommand(self.direction * cfg.escape_speed, self.command.delta)
-        self._keep_or_flip_direction(nav)
-        wanted = configuration_law(nav.rho, nav.alpha, nav.phi, self.direction, cfg.gains,
-                                   cfg.wheelbase, cfg.robust)
-        if not cfg.laws_only:
-            wanted = keep_wheel_side(wanted, self.command.delta)
-            # No faster than the truck stops within rho: the final approach takes over inside
-            # final_radius, and a truck still at speed there would brake past the goal.
-            stop_within = self._braking_speed(nav.rho)
-            if abs(wanted.v) > stop_within:
-                wanted = DriveCommand(math.copysign(stop_within, wanted.v), wanted.delta)
-        return self._escape_if_stalled(nav, wanted)
-
-    def _watch_progress(self, rho: float) -> None:
-        if rho < 0.9 * self._best_rho:
-            self._best_rho, self._no_progress = rho, 0
-            return
-        self._no_progress += 1
-        if self._no_progress * self.config.gains.period >= self.config.progress_timeout:
-            self._forced = True
-
-    def _keep_or_flip_direction(self, nav: NavigationVariables) -> None:
-        alpha_v, _ = virtual_angles(nav.alpha, nav.phi, self.direction)
-        if abs(alpha_v) > 0.5 * math.pi + self.config.direction_hysteresis:
-            self._past_boundary += 1
-        else:
-            self._past_boundary = 0
-        if self._past_boundary >= self.config.direction_confirm:
-            self.direction = -self.direction
-            self.mode = Mode.FORWARD if self.direction == FORWARD else Mode.BACKWARD
-            self.direction_flips += 1
-            self._past_boundary = 0
-
-    def _escape_if_stalled(self, nav: NavigationVariables, wanted: DriveCommand) -> DriveCommand:
-        """Remark 2: at alpha = +-pi/2 with phi = +-1 both virtual inputs vanish."""
-        cfg = self.config
-        # |cos| of alpha and of the virtual alpha - pi are the same: either direction.
-        stalled = (abs(wanted.v) < 0.5 * cfg.escape_speed and abs(math.cos(nav.alpha)) < 0.1
-                   and nav.rho > cfg.xy_tolerance)
-        self._stalled = self._stalled + 1 if stalled else 0
-        if self._stalled < 3:
-            return wanted
-        self._stalled = 0
-        self.mode = Mode.ESCAPING
-        self._countdown = max(1, round(cfg.escape_time / cfg.gains.period))
-        return DriveCommand(self.direction * cfg.escape_speed, self.command.delta)

@@ -58,6 +58,17 @@ def limit_command(wanted: DriveCommand, previous: DriveCommand, limits: Limits,
     return DriveCommand(v, delta)
 
 
+def braking_speed(distance: float, a_max: float, period: float) -> float:
+    """The largest wheel speed from which the truck stops within `distance` [m] of roll.
+
+    Held for the coming period, then brought down by a_max T a period: v T + v^2 / (2 a_max)
+    of roll in all, the staircase's v T / 2 covering the PLC's PD, half a period behind. A
+    larger allowance (1.5 v T) makes the last centimetres of every drive and turn creep, and
+    with this one no drive overshoots so that it ends further from the goal (test_controller).
+    """
+    return a_max * (math.sqrt(period ** 2 + 2.0 * distance / a_max) - period)
+
+
 def clamp(value: float, bound: float) -> float:
     """`value` within [-bound, bound] (written out: the controller's hot path calls it)."""
     return bound if value > bound else -bound if value < -bound else value

@@ -149,7 +149,7 @@ class WheelOdometry:
     def known_at(self, stamp_ns: int) -> OdometrySample | None:
         """The odometry at a stamp from the samples up to it only, the last moved on.
 
-        What the controller steers by (`core.final_approach`): unlike `at`, it does not depend
+        What the controller steers by (`core.dock_phases`): unlike `at`, it does not depend
         on whether a later sample has arrived yet, so the offline replay, which sees the
         messages in the bag's order, computes what the node computed.
         """

@@ -3,7 +3,7 @@
 Near the goal a raw fix is too coarse for the laws. They steer on alpha, the bearing of the
 goal, and a fix's 5.8 mm per axis (Section 5.1's uniform 0.01 m) is 0.02 rad of bearing at
 0.3 m, which the steering of (52) amplifies by k_v2 / (k_v1 rho). The laws then hand the
-truck to the final approach (`core.final_approach`) centimetres to the side of its axis, and
+truck to the final approach (`core.dock_phases`) centimetres to the side of its axis, and
 a truck that is off its axis must turn in place to face the goal point.
 
 `PoseFilter` is a complementary filter. It moves its pose by the odometry's motion since the

@@ -1,0 +1,152 @@
+"""What every phase of `core.controller.ConfigurationController` shares, and its transitions.
+
+A phase is one object per controller mode (`core.modes.Mode`; the laws' drive serves both
+`forward` and `backward`). Once a sample its `step` returns a `Step`: the command, and the mode
+for the next sample; or no command and the mode to hand over to at once, which then steps the
+same sample. `enter` runs on every hand-over into a phase. What crosses phases is in
+`PhaseContext`: the goal, the last command, the travel direction, the docking estimate and
+its counts, and the final approach's plan. The controller's own calls (`set_goal`, `cancel`,
+`fault`, `resume`) make the other transitions. `TRANSITIONS` is the one table of them all;
+test/core/test_phases.py checks that the controller keeps to it, that every entry is taken,
+and that the table below says the same:
+
+| from | to |
+|---|---|
+| idle | starting, stopped by fault |
+| starting | forward, backward, holding, idle, stopped by fault |
+| forward | backward, escaping, holding, starting, idle, stopped by fault |
+| backward | forward, escaping, holding, starting, idle, stopped by fault |
+| escaping | forward, backward, holding, starting, idle, stopped by fault |
+| holding | starting, aligning, approaching, turning in place, settling, idle, stopped by fault |
+| aligning | approaching, starting, idle, stopped by fault |
+| approaching | holding, starting, idle, stopped by fault |
+| turning in place | settling, starting, idle, stopped by fault |
+| settling | starting, aligning, approaching, turning in place, reached, idle, stopped by fault |
+| reached | starting, idle, stopped by fault |
+| stopped by fault | starting, reached, idle |
+
+A new goal (`starting`) and a cancel (`idle`) come from any active phase, a fault from any;
+`resume` leaves a fault for `starting`, or `reached` if the goal was reached before it.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+from forklift_nav.core.control_laws import DriveCommand
+from forklift_nav.core.controller_config import ControllerConfig
+from forklift_nav.core.geometry import Pose2D
+from forklift_nav.core.goal_checker import GoalChecker
+from forklift_nav.core.modes import Mode
+from forklift_nav.core.navigation import FORWARD, goal_region, NavigationVariables
+from forklift_nav.core.pose_estimate import PoseEstimate
+from forklift_nav.core.progress_checker import ProgressChecker
+
+__all__ = ['TRANSITIONS', 'Phase', 'PhaseContext', 'Plan', 'PoseSample', 'Step', 'start_mode']
+
+M = Mode
+_COMMANDED = (M.STARTING, M.IDLE, M.STOPPED)     # set_goal, cancel, fault
+TRANSITIONS: dict[Mode, frozenset[Mode]] = {
+    M.IDLE: frozenset({M.STARTING, M.STOPPED}),
+    M.STARTING: frozenset({M.FORWARD, M.BACKWARD, M.HOLDING, M.IDLE, M.STOPPED}),
+    M.FORWARD: frozenset({M.BACKWARD, M.ESCAPING, M.HOLDING, *_COMMANDED}),
+    M.BACKWARD: frozenset({M.FORWARD, M.ESCAPING, M.HOLDING, *_COMMANDED}),
+    M.ESCAPING: frozenset({M.FORWARD, M.BACKWARD, M.HOLDING, *_COMMANDED}),
+    M.HOLDING: frozenset({M.ALIGNING, M.APPROACHING, M.TURNING, M.SETTLING, *_COMMANDED}),
+    M.ALIGNING: frozenset({M.APPROACHING, *_COMMANDED}),
+    M.APPROACHING: frozenset({M.HOLDING, *_COMMANDED}),
+    M.TURNING: frozenset({M.SETTLING, *_COMMANDED}),
+    M.SETTLING: frozenset({M.ALIGNING, M.APPROACHING, M.TURNING, M.REACHED, *_COMMANDED}),
+    M.REACHED: frozenset(_COMMANDED),
+    M.STOPPED: frozenset({M.STARTING, M.REACHED, M.IDLE}),
+}
+
+
+class PoseSample(NamedTuple):
+    """One pose sample as the phases see it."""
+
+    fix: Pose2D                  # the NAV200's fix, as measured
+    nav: NavigationVariables     # (34)-(36) of what the laws steer by (`core.pose_filter`)
+    motion: Pose2D               # how O_b moved since the last sample, in its frame then
+
+
+class Step(NamedTuple):
+    """A phase's answer: the sample's command and the next mode; no command: hand over now."""
+
+    command: DriveCommand | None
+    next: Mode
+
+
+@dataclass
+class Plan:
+    """The final approach's next move, as the stand that decided it planned it."""
+
+    direction: int = FORWARD     # of the straight drive onto the goal point
+    along_goal: bool = False     # turn to the goal heading first, then drive along its axis
+
+
+@dataclass
+class PhaseContext:
+    """The controller's state that crosses phases."""
+
+    config: ControllerConfig
+    goal: Pose2D | None = None
+    command: DriveCommand = field(default_factory=lambda: DriveCommand(0.0, 0.0))
+    direction: int = FORWARD
+    direction_flips: int = 0
+    forced: bool = False          # the progress checker gave the laws up for this goal
+    progress: ProgressChecker = field(default_factory=ProgressChecker)
+    estimate: PoseEstimate = field(init=False)
+    goal_checker: GoalChecker = field(init=False)
+    stand_fixes: int = 0          # fixes fused since O_b last moved
+    steered: int = 0              # periods the steering command has stood at the move's angle
+    stood: bool = False           # O_b stood over the last period
+    plan: Plan = field(default_factory=Plan)
+    fused: PoseSample | None = None   # the sample whose fix the estimate has taken
+
+    def __post_init__(self) -> None:
+        self.estimate = PoseEstimate(self.config.sigma_xy, self.config.sigma_theta)
+        self.reconfigure(self.config)
+
+    def reconfigure(self, config: ControllerConfig) -> None:
+        """New gains, limits or tolerances."""
+        self.config = config
+        self.estimate.sigma_xy, self.estimate.sigma_theta = config.sigma_xy, config.sigma_theta
+        self.goal_checker = GoalChecker(config.xy_tolerance, config.yaw_tolerance)
+
+    @property
+    def docking_goal(self) -> Pose2D:
+        """The goal docked on: the controller steps its phases only while one is set."""
+        if self.goal is None:
+            raise RuntimeError('a phase stepped without a goal')
+        return self.goal
+
+    @property
+    def estimated_pose(self) -> Pose2D:
+        """The estimate's pose, for the steps that run only once a stand has fused a fix."""
+        if self.estimate.pose is None:
+            raise RuntimeError('final approach step without a pose estimate')
+        return self.estimate.pose
+
+
+class Phase:
+    """One mode's behaviour; subclasses set `mode` and override `step` (and `enter`)."""
+
+    mode: Mode
+
+    def enter(self, ctx: PhaseContext, sample: PoseSample | None, came_from: Mode) -> None:
+        """Set up on a hand-over into this phase (`sample` None: a call, not a sample)."""
+
+    def step(self, ctx: PhaseContext, sample: PoseSample) -> Step:
+        """This sample's command and the next mode."""
+        raise NotImplementedError(f'{self.mode.value} takes no samples')
+
+
+def start_mode(ctx: PhaseContext, nav: NavigationVariables) -> Mode:
+    """Where a drive to the goal starts: docking inside `final_radius`, else the laws.
+
+    The laws drive in the direction of the goal's side, (37)-(38).
+    """
+    if nav.rho < ctx.config.final_radius:
+        return Mode.HOLDING
+    return Mode.FORWARD if goal_region(nav.alpha) == FORWARD else Mode.BACKWARD
