@@ -57,7 +57,7 @@ def recorded_drive() -> Drive:
                       params['period'], record_feedback=True)
     drive = Drive([(ns, state) for ns, _, state in loop.feed()], [])
     loop.set_goal(0, (0.0, 0.0, 0.0))
-    while brain.controller.mode is not Mode.REACHED and loop.k < 1000:
+    while brain.mode is not Mode.REACHED and loop.k < 1000:
         sample = loop.sample()
         odometry = brain.supervisor.odometry.at(sample.stamp_ns)
         fix = Pose2D(*(axis[0] for axis in sample.fixes))

@@ -14,8 +14,9 @@ there):
 | `TurningInPlace` (dock_phases) | turning in place | to the goal heading (Remarks 1, 4) |
 | `Settling` (dock_phases) | settling | stands `settle_time`: reached, or a move |
 
-Idle (no goal), reached (zero until the next goal) and stopped by fault (the supervisor's
-stops, `fault`) take no samples: the command ramps to zero. A truck pushed far from the goal
+Idle (no goal) and reached (zero until the next goal) take no samples: the command ramps to
+zero. A fault stop is the supervisor's (`core.supervisor`): it brakes with `brake` while the
+phase stands, and `restart`s the drive when the fault is over. A truck pushed far from the goal
 before it is reached drives with the laws again (Remark 4). The laws steer by the fix blended
 with the wheel odometry (`core.pose_filter`); the final approach carries its estimate by the
 odometry. `final_radius = 0` leaves the laws alone all the way, as the paper simulates them:
@@ -49,7 +50,7 @@ class TransitionError(RuntimeError):
 
 
 class _Inactive(Phase):
-    """Idle, reached or stopped: no samples, the command ramps to zero."""
+    """Idle or reached: no samples, the command ramps to zero."""
 
     def __init__(self, mode: Mode) -> None:
         self.mode = mode
@@ -85,7 +86,6 @@ class ConfigurationController:
         self.transitions: set[tuple[Mode, Mode]] = set()    # every one taken, for the tests
         self._odometry: Pose2D | None = None
         self._pose_filter = PoseFilter()
-        self._reached_before_fault = False
 
     @property
     def config(self) -> ControllerConfig:
@@ -125,25 +125,21 @@ class ConfigurationController:
         """A new goal replaces the old one; the direction is chosen at the next pose."""
         self.ctx.goal = goal
         self.ctx.forced = False
-        self._reached_before_fault = False
         self._switch(Mode.STARTING, None)
 
     def cancel(self) -> None:
         """Forget the goal and stop."""
         self.ctx.goal = None
-        self._reached_before_fault = False
         self._switch(Mode.IDLE, None)
 
-    def fault(self, dt: float | None = None, measured_v: float | None = None) -> DriveCommand:
-        """A fault stop: decelerate at `limits.fault_deceleration` over `dt` (None: T).
+    def brake(self, dt: float | None = None, measured_v: float | None = None) -> DriveCommand:
+        """One command of a controlled stop: decelerate at `limits.fault_deceleration`.
 
-        Called for every command while the fault lasts; `resume` when the cause is gone.
-        `measured_v`, the drive's fresh measured speed, where it is known: the stop never
-        asks for more (`limits.stop_command`).
+        Over `dt` (None: T). The supervisor calls it for every command while a fault lasts
+        (it alone decides when the truck is stopped) and `restart` when the cause is gone;
+        the phase stands meanwhile. `measured_v`, the drive's fresh measured speed, where it
+        is known: the stop never asks for more (`limits.stop_command`).
         """
-        if self.mode is not Mode.STOPPED:
-            self._reached_before_fault = self.mode is Mode.REACHED
-        self._switch(Mode.STOPPED, None)
         self.ctx.command = stop_command(self.command, self.config.limits, self._interval(dt),
                                         measured_v)
         return self.command
@@ -157,18 +153,14 @@ class ConfigurationController:
         """
         self.ctx.command = measured
 
-    def resume(self) -> None:
-        """Leave a fault stop: go on to the goal, choosing the direction anew.
+    def restart(self) -> None:
+        """Go on to the goal after a stop, choosing the direction anew.
 
         A goal that was reached stays reached: the truck holds zero until the next goal,
         whatever faults came and went (a pose noisier after the fault must not start it).
         """
-        if self.mode is not Mode.STOPPED:
-            return
-        if self._reached_before_fault:
-            self._switch(Mode.REACHED, None)
-        else:
-            self._switch(Mode.IDLE if self.goal is None else Mode.STARTING, None)
+        if self.mode not in INACTIVE:
+            self._switch(Mode.STARTING, None)
 
     def step(self, pose: Pose2D, dt: float | None = None,
              odometry: Pose2D | None = None) -> ControllerStatus:

@@ -22,4 +22,4 @@ class Mode(enum.Enum):
 
 
 DRIVING = (Mode.FORWARD, Mode.BACKWARD)
-INACTIVE = (Mode.IDLE, Mode.REACHED, Mode.STOPPED)
+INACTIVE = (Mode.IDLE, Mode.REACHED)     # the controller's; STOPPED is the supervisor's

@@ -6,27 +6,27 @@ for the next sample; or no command and the mode to hand over to at once, which t
 same sample. `enter` runs on every hand-over into a phase. What crosses phases is in
 `PhaseContext`: the goal, the last command, the travel direction, the docking estimate and
 its counts, and the final approach's plan. The controller's own calls (`set_goal`, `cancel`,
-`fault`, `resume`) make the other transitions. `TRANSITIONS` is the one table of them all;
+`restart`) make the other transitions. `TRANSITIONS` is the one table of them all;
 test/core/test_phases.py checks that the controller keeps to it, that every entry is taken,
 and that the table below says the same:
 
 | from | to |
 |---|---|
-| idle | starting, stopped by fault |
-| starting | forward, backward, holding, idle, stopped by fault |
-| forward | backward, escaping, holding, starting, idle, stopped by fault |
-| backward | forward, escaping, holding, starting, idle, stopped by fault |
-| escaping | forward, backward, holding, starting, idle, stopped by fault |
-| holding | starting, aligning, approaching, turning in place, settling, idle, stopped by fault |
-| aligning | approaching, starting, idle, stopped by fault |
-| approaching | holding, starting, idle, stopped by fault |
-| turning in place | settling, starting, idle, stopped by fault |
-| settling | starting, aligning, approaching, turning in place, reached, idle, stopped by fault |
-| reached | starting, idle, stopped by fault |
-| stopped by fault | starting, reached, idle |
+| idle | starting |
+| starting | forward, backward, holding, idle |
+| forward | backward, escaping, holding, starting, idle |
+| backward | forward, escaping, holding, starting, idle |
+| escaping | forward, backward, holding, starting, idle |
+| holding | starting, aligning, approaching, turning in place, settling, idle |
+| aligning | approaching, starting, idle |
+| approaching | holding, starting, idle |
+| turning in place | settling, starting, idle |
+| settling | starting, aligning, approaching, turning in place, reached, idle |
+| reached | starting, idle |
 
-A new goal (`starting`) and a cancel (`idle`) come from any active phase, a fault from any;
-`resume` leaves a fault for `starting`, or `reached` if the goal was reached before it.
+A new goal (`starting`) and a cancel (`idle`) come from any phase. A fault stop is no phase:
+the supervisor (`core.supervisor`) brakes while the phase stands, and `restart` goes on by
+`starting` (a reached goal stays reached).
 """
 from __future__ import annotations
 
@@ -45,10 +45,10 @@ from forklift_nav.core.progress_checker import ProgressChecker
 __all__ = ['TRANSITIONS', 'Phase', 'PhaseContext', 'Plan', 'PoseSample', 'Step', 'start_mode']
 
 M = Mode
-_COMMANDED = (M.STARTING, M.IDLE, M.STOPPED)     # set_goal, cancel, fault
+_COMMANDED = (M.STARTING, M.IDLE)     # set_goal, cancel (and restart: starting)
 TRANSITIONS: dict[Mode, frozenset[Mode]] = {
-    M.IDLE: frozenset({M.STARTING, M.STOPPED}),
-    M.STARTING: frozenset({M.FORWARD, M.BACKWARD, M.HOLDING, M.IDLE, M.STOPPED}),
+    M.IDLE: frozenset({M.STARTING}),
+    M.STARTING: frozenset({M.FORWARD, M.BACKWARD, M.HOLDING, M.IDLE}),
     M.FORWARD: frozenset({M.BACKWARD, M.ESCAPING, M.HOLDING, *_COMMANDED}),
     M.BACKWARD: frozenset({M.FORWARD, M.ESCAPING, M.HOLDING, *_COMMANDED}),
     M.ESCAPING: frozenset({M.FORWARD, M.BACKWARD, M.HOLDING, *_COMMANDED}),
@@ -58,7 +58,6 @@ TRANSITIONS: dict[Mode, frozenset[Mode]] = {
     M.TURNING: frozenset({M.SETTLING, *_COMMANDED}),
     M.SETTLING: frozenset({M.ALIGNING, M.APPROACHING, M.TURNING, M.REACHED, *_COMMANDED}),
     M.REACHED: frozenset(_COMMANDED),
-    M.STOPPED: frozenset({M.STARTING, M.REACHED, M.IDLE}),
 }
 
 

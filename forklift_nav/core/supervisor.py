@@ -104,6 +104,7 @@ class Supervisor:
         self.controller = controller
         self.config = config
         self.faults: dict[str, str] = {}        # kind -> what is wrong, while it lasts
+        self.stopped = False                    # braking (or stood) for a fault since
         self.last_refusal = ''
         limits = controller.config.limits
         self.odometry = WheelOdometry(controller.config.wheelbase, limits.delta_rate_max,
@@ -145,12 +146,11 @@ class Supervisor:
         if reason:
             return False, self.refuse_goal(reason)
         goal = Pose2D(float(position[0]), float(position[1]), quaternion_to_yaw(*orientation))
-        standing = self.controller.mode in (Mode.IDLE, Mode.REACHED)
+        standing = not self.stopped and self.controller.mode in (Mode.IDLE, Mode.REACHED)
         self.controller.set_goal(goal)
         if standing and self.measured is not None:
             self.controller.seed(DriveCommand(self.measured.v, self.measured.delta))
-        if self.faults:
-            self.controller.fault(0.0)    # a new goal does not clear a fault
+        self.stopped = self.stopped or bool(self.faults)    # a new goal clears no fault
         self.goals_accepted += 1
         return True, f'goal ({goal.x:.3f}, {goal.y:.3f}, {goal.theta:.3f}) accepted'
 
@@ -251,7 +251,7 @@ class Supervisor:
             self._raise(POSE_CHECK, self.pose_check.fault or 'pose check: recovering')
         if self.faults:
             return self._stop(now)
-        if self.controller.mode is Mode.STOPPED:
+        if self.stopped:
             self._take_over()
         known = self.odometry.known_at(stamp)
         status = self.controller.step(pose, dt, None if known is None else known.pose)
@@ -286,7 +286,8 @@ class Supervisor:
 
     def _take_over(self) -> None:
         """Leave a fault stop: the rate limits start from what the truck really does."""
-        self.controller.resume()
+        self.stopped = False
+        self.controller.restart()
         if self.measured is not None:
             self.controller.seed(DriveCommand(self.measured.v, self.measured.delta))
 
@@ -356,14 +357,20 @@ class Supervisor:
         dt = None if self._last_command_time is None else now - self._last_command_time
         self._last_command_time = now
         fresh = None if STALE_FEEDBACK in self.faults else self.measured
-        return self.controller.fault(dt, None if fresh is None else fresh.v)
+        self.stopped = True
+        return self.controller.brake(dt, None if fresh is None else fresh.v)
 
     # --- status ------------------------------------------------------------------------
+
+    @property
+    def mode(self) -> Mode:
+        """The truck's mode: stopped by fault while a fault lasts or its stop, else the phase's."""
+        return Mode.STOPPED if self.faults or self.stopped else self.controller.mode
 
     def report(self) -> Report:
         """The controller's state for the status topic."""
         c = self.controller
-        mode = Mode.STOPPED.value if self.faults else c.mode.value
+        mode = self.mode.value
         rho, alpha, phi, heading = self._nav
         return Report(mode=mode, fault=self.fault, goal=c.goal, command=c.command, rho=rho,
                       alpha=alpha, phi=phi, distance_error=rho, heading_error=heading)

@@ -86,6 +86,12 @@ class ControllerBrain:
         v_d, delta_d = self.status.command
         return v_d, delta_d
 
+    @property
+    def mode(self) -> Mode:
+        """The controller's mode."""
+        mode: Mode = self.controller.mode
+        return mode
+
     def on_feedback(self, state: DriveState, stamp_ns: int, now: float) -> None:
         """A bare controller reads the odometry from the truck, not the PLC's frames."""
 
@@ -102,6 +108,11 @@ class SupervisorBrain:
     def controller(self) -> Any:
         """The supervised controller."""
         return self.supervisor.controller
+
+    @property
+    def mode(self) -> Mode:
+        """The truck's mode as the supervisor reports it (stopped by fault, or the phase's)."""
+        return self.supervisor.mode
 
     def set_goal(self, goal: Sequence[float]) -> bool:
         """Send (x, y, theta) in `map` as a goal message would; whether it was accepted."""
@@ -220,7 +231,7 @@ class ClosedLoop:
             v_d[i], delta_d[i] = brain.on_fix((fixes[0][j], fixes[1][j], fixes[2][j]),
                                               (odometry[0][j], odometry[1][j], odometry[2][j]),
                                               stamp_ns, now, self._dt)
-            if brain.controller.mode is Mode.REACHED and math.isnan(self.reached_at[i]):
+            if brain.mode is Mode.REACHED and math.isnan(self.reached_at[i]):
                 self.reached_at[i] = round(t, 9)
         sample = LoopSample(k, t, stamp_ns, active, fixes, truck.pose,
                         (truck.actuators.v, truck.actuators.delta),
@@ -229,7 +240,7 @@ class ClosedLoop:
         inner = sample_steps(k, period, rate)
         self._dt = inner / rate
         for i in active.tolist():
-            mode = self.brains[i].controller.mode.value
+            mode = self.brains[i].mode.value
             self.mode_times[i][mode] = self.mode_times[i].get(mode, 0.0) + self._dt
         batch = truck.n is not None
         v_cmd, delta_cmd = sample.command if batch else (float(v_d[0]), float(delta_d[0]))

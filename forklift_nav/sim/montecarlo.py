@@ -114,7 +114,7 @@ def run_batch(cases: Sequence[Case], *, law: str = 'robust', duration: float = 6
             faults[i] = brain.supervisor.faults_seen
             fault_at[i], fault_text[i] = brain.first_fault_at, brain.first_fault
     return BatchResult(final_xy_error=loop.xy_error, final_yaw_error=loop.yaw_error,
-                       reached=np.array([c.mode is Mode.REACHED for c in controllers]),
+                       reached=np.array([b.mode is Mode.REACHED for b in brains]),
                        time_to_reached=loop.reached_at,
                        time_to_within_tolerance=loop.entered_at,
                        path_length=loop.path_length,

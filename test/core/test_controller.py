@@ -124,7 +124,7 @@ def test_the_goal_is_reached_only_after_the_settle_time():
     assert all(m == 'settling' for m in modes[first_reached - settle:first_reached])
 
 
-def test_cancel_fault_and_resume_stop_under_control():
+def test_cancel_brake_and_restart_stop_under_control():
     c = controller()
     c.set_goal(GOAL)
     pose = Pose2D(-3.0, 0.0, 0.0)
@@ -133,12 +133,12 @@ def test_cancel_fault_and_resume_stop_under_control():
     v = moving.command.v
     step = PARAMS['limits.fault_deceleration'] * PARAMS['period']
     assert v > step
-    assert c.fault().v == pytest.approx(v - step)              # a category-1 stop, over T
-    assert c.fault(0.04).v == pytest.approx(v - step - 0.04 * PARAMS['limits.fault_deceleration'])
-    stopping = [c.step(pose) for _ in range(20)]
-    assert all(s.mode is Mode.STOPPED for s in stopping) and c.command.v == 0.0
-    c.resume()
-    assert c.step(pose).mode is Mode.FORWARD
+    assert c.brake().v == pytest.approx(v - step)              # a category-1 stop, over T
+    assert c.brake(0.04).v == pytest.approx(v - step - 0.04 * PARAMS['limits.fault_deceleration'])
+    stopping = [c.brake() for _ in range(20)]
+    assert stopping[-1].v == 0.0 and c.mode is Mode.FORWARD    # the phase stands meanwhile
+    c.restart()
+    assert c.mode is Mode.STARTING and c.step(pose).mode is Mode.FORWARD
     c.cancel()
     status = c.step(pose)
     assert status.mode is Mode.IDLE and 0.0 <= status.command.v < c.config.limits.a_max
@@ -160,15 +160,15 @@ def test_a_reached_goal_stays_reached_through_a_fault_until_the_next_goal():
         if c.step(Pose2D(0.001, 0.0, 0.0)).mode is Mode.REACHED:
             break
     assert c.mode is Mode.REACHED
-    c.fault()
-    c.fault(0.05)                                  # a second fault while stopped
-    c.resume()
+    c.brake()
+    c.brake(0.05)                                  # a second fault while stopped
+    c.restart()
     moved = Pose2D(0.3, 0.1, 0.2)                  # e.g. a noisier pose after the fault
     statuses = [c.step(moved) for _ in range(20)]
     assert all(s.mode is Mode.REACHED and s.command.v == 0.0 for s in statuses)
     c.set_goal(Pose2D(-3.0, 0.0, 0.0))             # the next goal (behind) drives again
-    c.fault()
-    c.resume()
+    c.brake()
+    c.restart()
     assert c.step(Pose2D(0.0, 0.0, 0.0)).mode is Mode.BACKWARD
 
 

@@ -44,7 +44,7 @@ def documented() -> dict[Mode, frozenset[Mode]]:
 
 def test_the_docstring_shows_the_table() -> None:
     assert documented() == TRANSITIONS
-    assert set(TRANSITIONS) == set(Mode)
+    assert set(TRANSITIONS) == set(Mode) - {Mode.STOPPED}     # the supervisor's, no phase
 
 
 def test_a_transition_off_the_table_is_refused() -> None:
@@ -131,10 +131,10 @@ def flipped() -> ConfigurationController:
 
 
 def commanded(seen: Seen) -> set[tuple[Mode, Mode]]:
-    """A new goal, a cancel, a fault and its end, a fault and a cancel, from every mode."""
+    """A new goal, a cancel, and a stop and its end, from every mode."""
     taken: set[tuple[Mode, Mode]] = set()
     acts = (lambda c: c.set_goal(GOAL), lambda c: c.cancel(),
-            lambda c: (c.fault(), c.resume()), lambda c: (c.fault(), c.cancel()))
+            lambda c: (c.brake(), c.restart()))
     for snapshot in seen.values():
         for act in acts:
             twin = copy.deepcopy(snapshot)
@@ -153,7 +153,7 @@ def test_every_transition_of_the_table_is_taken() -> None:
                                           Pose2D(0.0, 0.05, 0.0),             # face it first
                                           Pose2D(0.0, 0.05, -0.5 * math.pi))]  # facing it
     taken = set().union(*(c.transitions for c in drives)) | commanded(seen)
-    assert set(seen) == set(Mode) - {Mode.STOPPED}
+    assert set(seen) == set(TRANSITIONS)
     assert ALL - taken == set(), 'never taken'
     assert taken <= ALL
 
