@@ -133,7 +133,13 @@ def run_command(name: str, ros_args: list[str], body: Callable[[Node], int]) -> 
     node = rclpy.create_node(name)
     try:
         return body(node)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, ExternalShutdownException):
+        return 130
+    except Exception:
+        # rclpy's SIGINT handler shuts the context down, and the next call on the node (a
+        # service_is_ready while it waits) raises for it: that is the Ctrl-C, not a bug.
+        if node.context.ok():
+            raise
         return 130
     finally:
         node.destroy_node()
