@@ -250,13 +250,13 @@ def status_message(mode: str) -> Any:
 
 
 class _ReportingBrain(SupervisorBrain):
-    """The supervisor's mode as the node publishes it right after each fix."""
+    """The supervisor's mode as the node publishes it right after each fix (`reported`)."""
 
-    mode = ''
+    reported = ''
 
     def on_fix(self, *args: Any) -> tuple[float, float]:
         command = super().on_fix(*args)
-        self.mode = self.supervisor.report().mode
+        self.reported = self.supervisor.report().mode
         return command
 
 
@@ -312,8 +312,9 @@ def write_drive_bag(path: Path, storage: str = 'mcap', namespace: str = '',
         commands[stamp] = (omega, command[1])
         events.append(('drive_command', received + 1_000_000,
                        command_message(stamp, omega, command[1])))
-        events.append(('controller_status', received + 1_100_000, status_message(brain.mode)))
-        if goal_sent and reached_ns is None and brain.mode == 'reached':
+        events.append(('controller_status', received + 1_100_000,
+                       status_message(brain.reported)))
+        if goal_sent and reached_ns is None and brain.reported == 'reached':
             reached_ns = received
         feedback(sample.feedback)
     # A stop from the controller's timer: stamped with its own time, it answers no pose.
