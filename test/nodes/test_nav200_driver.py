@@ -401,12 +401,20 @@ def test_port_missing_at_start_then_appearing(ros, tmp_path, start_driver,
     assert 'Traceback' not in driver.process.output()
 
 
+def driving(ros, tmp_path, start_driver, start_emulator, ns: str,
+            start: tuple[float, float, float]) -> tuple[Nav200Emulator, PoseLog, Driver]:
+    """An emulated NAV200 moving from `start`, and a driver in `ns` publishing its poses."""
+    emulator = start_emulator(moving_pose(*start), str(tmp_path / 'nav200'))
+    poses = PoseLog(ros, f'{ns}/pose')
+    driver = start_driver(ns, emulator.path)
+    ros.spin_until(lambda: len(poses.reliable) >= 5, f'poses from {ns}', 30.0)
+    return emulator, poses, driver
+
+
 def test_a_second_driver_cannot_take_the_port(ros, tmp_path, start_driver,
                                               start_emulator) -> None:
-    emulator = start_emulator(moving_pose(2.0, 1.0, 0.0), str(tmp_path / 'nav200'))
-    poses = PoseLog(ros, '/nav200_owner/pose')
-    owner = start_driver('/nav200_owner', emulator.path)
-    ros.spin_until(lambda: len(poses.reliable) >= 5, 'poses from the owner', 30.0)
+    emulator, poses, owner = driving(ros, tmp_path, start_driver, start_emulator,
+                                     '/nav200_owner', (2.0, 1.0, 0.0))
     # (Its statuses would have the owner's hardware_id: only its log is read.)
     thief = start_driver('/nav200_thief', emulator.path)
     thief.process.wait_until(lambda: 'in use by another process' in thief.process.output(),
@@ -422,10 +430,8 @@ def test_a_second_driver_cannot_take_the_port(ros, tmp_path, start_driver,
 
 def test_a_killed_driver_restarted_gets_fixes_without_a_cable_pull(ros, tmp_path, start_driver,
                                                                    start_emulator) -> None:
-    emulator = start_emulator(moving_pose(1.0, 1.0, 0.0), str(tmp_path / 'nav200'))
-    poses = PoseLog(ros, '/nav200_restart/pose')
-    first = start_driver('/nav200_restart', emulator.path)
-    ros.spin_until(lambda: len(poses.reliable) >= 5, 'poses from the first driver', 30.0)
+    emulator, poses, first = driving(ros, tmp_path, start_driver, start_emulator,
+                                     '/nav200_restart', (1.0, 1.0, 0.0))
     assert first.process.stop(signal.SIGKILL) == -signal.SIGKILL
     count = len(poses.reliable)
     second = start_driver('/nav200_restart', emulator.path)
