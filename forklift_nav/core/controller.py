@@ -124,7 +124,7 @@ class ConfigurationController:
     def set_goal(self, goal: Pose2D) -> None:
         """A new goal replaces the old one; the direction is chosen at the next pose."""
         self.ctx.goal = goal
-        self.ctx.forced = False
+        self.ctx.forced = self.ctx.on_line = False
         self._switch(Mode.STARTING, None)
 
     def cancel(self) -> None:

@@ -120,7 +120,8 @@ class _Stand(_Docking):
         cfg, estimate, goal = ctx.config, ctx.estimate, ctx.docking_goal
         held, last_call = ctx.estimated_pose, ctx.stand_fixes >= cfg.max_fixes
         nav = navigation_variables(held, goal)
-        if not ctx.forced and nav.rho > 1.5 * max(cfg.final_radius, cfg.xy_tolerance):
+        far = nav.rho > 1.5 * max(cfg.final_radius, cfg.xy_tolerance)
+        if far and not (ctx.forced or ctx.on_line):
             return Step(_stand_still(ctx), Mode.STARTING)                      # Remark 4
         position = ctx.goal_checker.position(nav.rho, estimate.bound_xy, last_call)
         if position is GoalVerdict.OUTSIDE:

@@ -37,7 +37,7 @@ class Starting(Phase):
 
     def step(self, ctx: PhaseContext, sample: PoseSample) -> Step:
         """Hand over to the laws' drive or to the final approach, this sample."""
-        return Step(None, start_mode(ctx, sample.nav))
+        return Step(None, start_mode(ctx, sample))
 
 
 class LawDrive(Phase):
@@ -132,7 +132,7 @@ class Escaping(Phase):
         The last push is already in the direction the laws take next.
         """
         self.countdown -= 1
-        following = start_mode(ctx, sample.nav) if self.countdown <= 0 else self.mode
+        following = start_mode(ctx, sample) if self.countdown <= 0 else self.mode
         direction = {Mode.FORWARD: FORWARD, Mode.BACKWARD: -FORWARD}.get(following,
                                                                          ctx.direction)
         return Step(DriveCommand(direction * ctx.config.escape_speed, ctx.command.delta),

@@ -31,11 +31,12 @@ the supervisor (`core.supervisor`) brakes while the phase stands, and `restart` 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+import math
 from typing import NamedTuple
 
 from forklift_nav.core.control_laws import DriveCommand
 from forklift_nav.core.controller_config import ControllerConfig
-from forklift_nav.core.geometry import Pose2D
+from forklift_nav.core.geometry import Pose2D, relative, wrap_angle
 from forklift_nav.core.goal_checker import GoalChecker
 from forklift_nav.core.modes import Mode
 from forklift_nav.core.navigation import FORWARD, goal_region, NavigationVariables
@@ -44,6 +45,7 @@ from forklift_nav.core.progress_checker import ProgressChecker
 
 __all__ = ['TRANSITIONS', 'Phase', 'PhaseContext', 'Plan', 'PoseSample', 'Step', 'start_mode']
 
+LINE_REACH = 2.0      # [m] the longest straight drive that replaces the laws on the line
 M = Mode
 _COMMANDED = (M.STARTING, M.IDLE)     # set_goal, cancel (and restart: starting)
 TRANSITIONS: dict[Mode, frozenset[Mode]] = {
@@ -94,6 +96,7 @@ class PhaseContext:
     direction: int = FORWARD
     direction_flips: int = 0
     forced: bool = False          # the progress checker gave the laws up for this goal
+    on_line: bool = False         # the drive started on the goal's line: docked by moves
     progress: ProgressChecker = field(default_factory=ProgressChecker)
     estimate: PoseEstimate = field(init=False)
     goal_checker: GoalChecker = field(init=False)
@@ -141,11 +144,28 @@ class Phase:
         raise NotImplementedError(f'{self.mode.value} takes no samples')
 
 
-def start_mode(ctx: PhaseContext, nav: NavigationVariables) -> Mode:
-    """Where a drive to the goal starts: docking inside `final_radius`, else the laws.
+def start_mode(ctx: PhaseContext, sample: PoseSample) -> Mode:
+    """Where a drive to the goal starts: docking inside `final_radius` or on the goal's line.
 
-    The laws drive in the direction of the goal's side, (37)-(38).
+    Else the laws, in the direction of the goal's side, (37)-(38). On the goal's line (within
+    LINE_REACH, a straight drive along the truck's heading passing the goal within half the
+    tolerance, the heading within its tolerance) the laws would curve off the line and back:
+    the final approach drives it straight instead, whatever `final_radius`.
     """
+    nav = sample.nav
     if nav.rho < ctx.config.final_radius:
         return Mode.HOLDING
+    if not ctx.config.laws_only and on_the_line(ctx, sample.fix):
+        ctx.on_line = True
+        return Mode.HOLDING
     return Mode.FORWARD if goal_region(nav.alpha) == FORWARD else Mode.BACKWARD
+
+
+def on_the_line(ctx: PhaseContext, fix: Pose2D) -> bool:
+    """Whether one straight drive from `fix` docks on the goal (`start_mode`)."""
+    goal, cfg = ctx.docking_goal, ctx.config
+    local = relative(goal, fix)                      # the truck in the goal's frame
+    heading_error = wrap_angle(goal.theta - fix.theta)
+    miss = abs(local.y) + abs(local.x) * abs(math.sin(heading_error))
+    return (math.hypot(local.x, local.y) <= LINE_REACH
+            and abs(heading_error) <= cfg.yaw_tolerance and miss <= 0.5 * cfg.xy_tolerance)

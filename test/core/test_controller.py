@@ -289,3 +289,18 @@ def test_near_the_goals_axis_the_one_turn_in_place_is_to_the_goal_heading(seed):
              if k == 0 or m != result.trace.mode[k - 1]]
     turns = [m for m in modes if m in ('aligning', 'turning in place')]
     assert turns == ['aligning'], modes
+
+
+@pytest.mark.parametrize('start', [(1.0, 0.0, 0.0), (-1.8, 0.0, 0.0)])
+def test_a_goal_on_the_trucks_line_is_docked_by_one_straight_drive(start):
+    """No laws curving off the line and back, no turn in place: the final approach drives it."""
+    result = run_scenario(start, (0.0, 0.0, 0.0), duration=20.0, record=True)
+    assert result.reached and result.final_xy_error <= 0.02 and result.final_yaw_error <= 0.01
+    assert set(result.trace.mode) <= {'holding', 'approaching', 'settling', 'reached'}
+    assert result.direction_switches == 0 and result.time_to_reached < 4.5
+
+
+@pytest.mark.parametrize('start', [(1.0, 0.05, 0.0), (1.0, 0.0, 0.05), (2.5, 0.0, 0.0)])
+def test_off_the_line_or_beyond_its_reach_the_laws_drive(start):
+    result = run_scenario(start, (0.0, 0.0, 0.0), duration=30.0, record=True)
+    assert result.trace.mode[0] == 'backward' and result.reached

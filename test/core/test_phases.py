@@ -85,7 +85,7 @@ def escapes(seen: Seen) -> list[ConfigurationController]:
     found = []
     for direction in (FORWARD, BACKWARD):
         stalled = start_pose(2.0, 0.5 * math.pi, 1.0, direction)
-        behind = Pose2D(2.0 * direction, 0.0, 0.0)       # the goal behind the escape
+        behind = Pose2D(2.0 * direction, 0.5, 0.0)       # the goal behind, off the line
         for after in (stalled, behind, Pose2D(0.05, 0.0, 0.0)):
             c = controller(phi_max=2.0, law='nominal')
             c.set_goal(GOAL)

@@ -369,8 +369,10 @@ def test_stale_feedback_stops_the_truck(rig: Rig) -> None:
         assert 'stale feedback' in rig.statuses[-1].message
     finally:
         rig.feedback = True
-    answers = rig.drive(RECOVERY_POSES + 1)
-    assert v_delta(answers[-1])[0] > 0.0
+    # It drives on: by the laws, or (on the goal's line within 2 m) by the final approach,
+    # which first takes its two standing fixes.
+    answers = rig.drive(RECOVERY_POSES + 4)
+    assert any(v_delta(a)[0] > 0.0 for a in answers[RECOVERY_POSES:])
 
 
 def test_a_pose_off_the_wheels_stops_the_truck_until_it_is_back_or_accepted(rig: Rig) -> None:
