@@ -83,6 +83,7 @@ class ConfigurationController:
             Mode.SETTLING: Settling(),
             **{m: _Inactive(m) for m in INACTIVE}}
         self.phase = self._phases[Mode.IDLE]
+        self.mode = Mode.IDLE             # the phase's, as the status shows it
         self.transitions: set[tuple[Mode, Mode]] = set()    # every one taken, for the tests
         self._odometry: Pose2D | None = None
         self._pose_filter = PoseFilter()
@@ -111,11 +112,6 @@ class ConfigurationController:
     def direction_flips(self) -> int:
         """How often the laws' drive has turned its travel direction round."""
         return self.ctx.direction_flips
-
-    @property
-    def mode(self) -> Mode:
-        """The phase's mode, as the status shows it."""
-        return self.phase.mode
 
     def reconfigure(self, config: ControllerConfig) -> None:
         """Take new gains, limits or tolerances; the goal and the mode are kept."""
@@ -182,9 +178,8 @@ class ConfigurationController:
         nav = navigation_variables(self._steering_pose(pose, motion), ctx.goal)
         sample = PoseSample(pose, nav, motion)
         while True:
-            before = self.mode
             wanted, following = self.phase.step(ctx, sample)
-            self._switch(following, sample, before)
+            self._switch(following, sample)
             if wanted is not None:
                 break
         if self.mode is Mode.REACHED:
@@ -193,12 +188,12 @@ class ConfigurationController:
             ctx.command = limit_command(wanted, ctx.command, self.config.limits, interval)
         return ControllerStatus(self.mode, ctx.command, nav, ctx.direction)
 
-    def _switch(self, mode: Mode, sample: PoseSample | None, before: Mode | None = None) -> None:
-        """From `before` (the mode now) to `mode`, entering its phase if it is another.
+    def _switch(self, mode: Mode, sample: PoseSample | None) -> None:
+        """To `mode`, entering its phase if it is another one.
 
         A drive's direction flip (forward <-> backward) stays in its phase.
         """
-        before = self.mode if before is None else before
+        before = self.mode
         if mode is before:
             return
         if mode not in TRANSITIONS[before]:
@@ -210,6 +205,7 @@ class ConfigurationController:
                 phase.ask(mode)
             phase.enter(self.ctx, sample, before)
             self.phase = phase
+        self.mode = mode
 
     def _motion(self, odometry: Pose2D | None, dt: float | None) -> Pose2D:
         """How O_b moved since the last sample, in its own frame at that sample."""
