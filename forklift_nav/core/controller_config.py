@@ -28,6 +28,7 @@ class ControllerConfig:
     max_hold_time: float
     sigma_xy: float
     sigma_theta: float
+    stamp_jitter: float          # [s] sigma of a fix's stamp against the wheels'
     approach_speed: float
     direction_hysteresis: float
     direction_confirm: int
@@ -106,5 +107,6 @@ class ControllerConfig:
                    hold_samples=int(p['hold_samples']),
                    sigma_xy=float(p['pose_noise.sigma_xy']),
                    sigma_theta=float(p['pose_noise.sigma_theta']),
+                   stamp_jitter=float(p['pose_check.stamp_jitter']),
                    direction_confirm=int(p['direction_confirm']),
                    **{name: float(p[name]) for name in floats})

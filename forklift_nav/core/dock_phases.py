@@ -63,11 +63,15 @@ class _Docking(Phase):
         if ctx.fused is not sample:
             ctx.fused = sample
             ctx.estimate.carry(sample.motion)
-            ctx.stood = math.hypot(sample.motion.x, sample.motion.y) < STILL
+            moved = math.hypot(sample.motion.x, sample.motion.y)
+            ctx.stood = moved < STILL
             if ctx.stood:                      # standing or turning in place
                 ctx.estimate.fuse(sample.fix)
                 ctx.stand_fixes += 1
                 self.fused()
+            else:                              # moving: the fix is as far off as its stamp
+                speed = moved / ctx.config.gains.period
+                ctx.estimate.fuse(sample.fix, speed * ctx.config.stamp_jitter)
         return self.act(ctx)
 
     def fused(self) -> None:

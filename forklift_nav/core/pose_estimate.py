@@ -1,10 +1,12 @@
 """The truck's pose in the final approach: standing fixes averaged, moves carried by the wheels.
 
 Near the goal one NAV200 fix is too coarse to dock on: uniform within 0.01 m (Section 5.1)
-is a sigma of 5.8 mm per axis, more than a 5 mm tolerance. `PoseEstimate` fuses the fixes
-taken while O_b stands (the truck standing or turning in place) into a mean whose sigma falls
-as 1/sqrt(n), and carries that mean through the moves of the final approach by the wheel
-odometry (`core.odometry`), which costs a drift per metre rolled and per radian turned.
+is a sigma of 5.8 mm per axis, more than a 5 mm tolerance. `PoseEstimate` fuses every fix of
+the final approach into a mean whose sigma falls as 1/sqrt(n), and carries that mean through
+its moves by the wheel odometry (`core.odometry`), which costs a drift per metre rolled and per
+radian turned. A fix taken while O_b moves is off by the speed times its stamp's jitter
+against the wheels (`pose_check.stamp_jitter`), and counts with that much more sigma: so the
+estimate is ready when the truck stops.
 `bound_xy` and `bound_theta` say how far the mean may be from the truth: a 2-D position error
 past `Z_XY` sigma, or a heading error past `Z_THETA` sigma, has a probability of 1e-4 (a stand
 looks at its estimate a few times before it decides, and 200 runs must all end inside).
@@ -88,10 +90,10 @@ class PoseEstimate:
         self._rolled += math.hypot(motion.x, motion.y)
         self._turned += abs(motion.theta)
 
-    def fuse(self, fix: Pose2D) -> None:
-        """One fix taken while O_b stood."""
+    def fuse(self, fix: Pose2D, blur: float = 0.0) -> None:
+        """One fix; `blur` [m], the sigma its timing adds (moving: speed x stamp jitter)."""
         self.fixes += 1
-        r_xy, r_theta = self.sigma_xy ** 2, self.sigma_theta ** 2
+        r_xy, r_theta = self.sigma_xy ** 2 + blur ** 2, self.sigma_theta ** 2
         if self.pose is None:
             self.pose, self._var_xy, self._var_theta = fix, r_xy, r_theta
         else:

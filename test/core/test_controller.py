@@ -304,3 +304,12 @@ def test_a_goal_on_the_trucks_line_is_docked_by_one_straight_drive(start):
 def test_off_the_line_or_beyond_its_reach_the_laws_drive(start):
     result = run_scenario(start, (0.0, 0.0, 0.0), duration=30.0, record=True)
     assert result.trace.mode[0] == 'backward' and result.reached
+
+
+def test_the_fixes_of_the_drive_count_so_the_stand_after_it_is_short():
+    """Fused while approaching, carried by the odometry: one look after the drive decides."""
+    result = run_scenario((1.0, 0.0, 0.0), (0.0, 0.0, 0.0), duration=10.0, record=True)
+    modes = result.trace.mode
+    arrived = modes.index('approaching') + modes[modes.index('approaching'):].index('holding')
+    stand = modes[arrived:].index('settling')
+    assert stand <= PARAMS['hold_samples'] and result.time_to_reached <= 3.0

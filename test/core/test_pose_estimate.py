@@ -49,3 +49,17 @@ def test_the_fixes_needed_reach_the_share_of_the_tolerance(tolerance):
     assert Z_XY * SIGMA_XY / math.sqrt(n) <= SHARE * tolerance
     assert Z_XY * SIGMA_XY / math.sqrt(n - 1) > SHARE * tolerance or n == 1
     assert supported_tolerance(n, SIGMA_XY, Z_XY) <= tolerance
+
+
+def test_a_fix_taken_while_moving_counts_with_the_blur_of_its_stamp():
+    """Speed x stamp jitter more sigma: 1 m/s x 0.01 s weighs a fix as 11.5 mm, not 5.8 mm."""
+    blur = 1.0 * 0.01
+    standing, moving = PoseEstimate(SIGMA_XY, SIGMA_THETA), PoseEstimate(SIGMA_XY, SIGMA_THETA)
+    for estimate, fix_blur in ((standing, 0.0), (moving, blur)):
+        estimate.fuse(Pose2D(0.0, 0.0, 0.0))
+        estimate.fuse(Pose2D(0.01, 0.0, 0.0), fix_blur)
+    assert moving.var_xy > standing.var_xy
+    # The Kalman weight of the blurred fix: var / (var + sigma^2 + blur^2).
+    weight = SIGMA_XY ** 2 / (2 * SIGMA_XY ** 2 + blur ** 2)
+    assert moving.pose.x == pytest.approx(0.01 * weight)
+    assert standing.pose.x == pytest.approx(0.005)
