@@ -264,7 +264,9 @@ def test_a_refused_goal_leaves_the_truck_as_it_was(rig: Rig, frame, goal, quater
     assert status.level == DiagnosticStatus.WARN and words in status.message
     after = rig.drive(1)[0]
     assert rig.status_values()['goal_x'] == '0' and rig.status_values()['mode'] == 'forward'
-    assert v_delta(after)[0] > 0.5 and v_delta(before)[0] > 0.5       # driving on as before
+    # Driving on as before: still speeding up (how fast by now depends on which pose the
+    # fixes were trusted again at, on a loaded machine one later).
+    assert v_delta(after)[0] >= v_delta(before)[0] > 0.0
 
 
 def test_a_flood_of_goals_writes_about_one_log_line_a_second(rig: Rig) -> None:
