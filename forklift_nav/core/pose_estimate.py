@@ -1,4 +1,4 @@
-"""The truck's pose in the final approach: standing fixes averaged, moves carried by the wheels.
+"""The truck's pose in the final approach: its fixes averaged, its moves carried by the wheels.
 
 Near the goal one NAV200 fix is too coarse to dock on: uniform within 0.01 m (Section 5.1)
 is a sigma of 5.8 mm per axis, more than a 5 mm tolerance. `PoseEstimate` fuses every fix of
