@@ -39,6 +39,7 @@ class Run:
     exit_code: int
     reached_after: float | None
     fault_stop: bool
+    fault: str                 # the first line that tells of it ('' for none)
 
 
 def start(args: list[str], logs: Path) -> subprocess.Popen[str]:
@@ -52,8 +53,10 @@ def finish(args: list[str], proc: subprocess.Popen[str], logs: Path) -> Run:
     console, _ = proc.communicate(timeout=300)
     found = REACHED.search(console)
     node_logs = ''.join(p.read_text(errors='replace') for p in logs.rglob('*.log'))
-    return Run(args, proc.returncode, float(found.group(1)) if found else None,
-               any(mark in console or mark in node_logs for mark in FAULT_MARKS))
+    told = [line for line in (console + node_logs).splitlines()
+            if any(mark in line for mark in FAULT_MARKS)]
+    return Run(args, proc.returncode, float(found.group(1)) if found else None, bool(told),
+               told[0].strip() if told else '')
 
 
 def main_jobs(runs: int, work: Path) -> list[Run]:
