@@ -226,22 +226,23 @@ class ClosedLoop:
         fixes = _as_lists(measured)
         odometry = _as_lists(truck.read_odometry())
         v_d, delta_d = self.command
+        inner = sample_steps(k, period, rate)
+        held = inner / rate                  # this sample's command holds that long
         for j, i in enumerate(active.tolist()):
             brain = self.brains[i]
             v_d[i], delta_d[i] = brain.on_fix((fixes[0][j], fixes[1][j], fixes[2][j]),
                                               (odometry[0][j], odometry[1][j], odometry[2][j]),
                                               stamp_ns, now, self._dt)
-            if brain.mode is Mode.REACHED and math.isnan(self.reached_at[i]):
+            mode = brain.mode
+            if mode is Mode.REACHED and math.isnan(self.reached_at[i]):
                 self.reached_at[i] = round(t, 9)
+            times = self.mode_times[i]
+            times[mode.value] = times.get(mode.value, 0.0) + held
+        self._dt = held
         sample = LoopSample(k, t, stamp_ns, active, fixes, truck.pose,
-                        (truck.actuators.v, truck.actuators.delta),
-                        (v_d[active], delta_d[active]))
+                            (truck.actuators.v, truck.actuators.delta),
+                            (v_d[active], delta_d[active]))
         self._count_switches(sample.command)
-        inner = sample_steps(k, period, rate)
-        self._dt = inner / rate
-        for i in active.tolist():
-            mode = self.brains[i].mode.value
-            self.mode_times[i][mode] = self.mode_times[i].get(mode, 0.0) + self._dt
         batch = truck.n is not None
         v_cmd, delta_cmd = sample.command if batch else (float(v_d[0]), float(delta_d[0]))
         hypot = np.hypot if batch else math.hypot
