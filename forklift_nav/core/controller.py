@@ -201,8 +201,6 @@ class ConfigurationController:
         self.transitions.add((before, mode))
         phase = self._phases[mode]
         if phase is not self.phase:
-            if isinstance(phase, LawDrive):
-                phase.ask(mode)
             phase.enter(self.ctx, sample, before)
             self.phase = phase
         self.mode = mode

@@ -46,7 +46,7 @@ class LawDrive(Phase):
     def __init__(self) -> None:
         self.past_boundary = 0    # samples with |alpha_v| past pi/2 + hysteresis
         self.stalled = 0          # samples at the Remark 2 equilibrium
-        self._mode = self._asked = Mode.FORWARD
+        self._mode = Mode.FORWARD
 
     @property
     def mode(self) -> Mode:  # type: ignore[override]
@@ -54,17 +54,11 @@ class LawDrive(Phase):
         return self._mode
 
     def enter(self, ctx: PhaseContext, sample: PoseSample | None, came_from: Mode) -> None:
-        """A drive starts (`Starting`, `Escaping`): its direction is the one asked for."""
-        self._mode = self._asked
-        ctx.direction = FORWARD if self._asked is Mode.FORWARD else -FORWARD
+        """A drive starts (`Starting`, `Escaping`) in the direction `start_mode` chose."""
+        self._mode = Mode.FORWARD if ctx.direction == FORWARD else Mode.BACKWARD
         self.past_boundary = self.stalled = 0
         if sample is not None:
             ctx.progress.reset(sample.nav.rho)
-
-    def ask(self, mode: Mode) -> LawDrive:
-        """The direction the next `enter` starts in."""
-        self._asked = mode
-        return self
 
     def step(self, ctx: PhaseContext, sample: PoseSample) -> Step:
         """The law's command; the final approach inside `final_radius` or once stuck."""
@@ -129,11 +123,9 @@ class Escaping(Phase):
     def step(self, ctx: PhaseContext, sample: PoseSample) -> Step:
         """Push on; after the last sample of it, start anew (the laws, or docking).
 
-        The last push is already in the direction the laws take next.
+        The last push is already in the direction the laws take next (`start_mode` sets it).
         """
         self.countdown -= 1
         following = start_mode(ctx, sample) if self.countdown <= 0 else self.mode
-        direction = {Mode.FORWARD: FORWARD, Mode.BACKWARD: -FORWARD}.get(following,
-                                                                         ctx.direction)
-        return Step(DriveCommand(direction * ctx.config.escape_speed, ctx.command.delta),
+        return Step(DriveCommand(ctx.direction * ctx.config.escape_speed, ctx.command.delta),
                     following)

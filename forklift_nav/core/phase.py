@@ -150,7 +150,8 @@ def start_mode(ctx: PhaseContext, sample: PoseSample) -> Mode:
     Else the laws, in the direction of the goal's side, (37)-(38). On the goal's line (within
     LINE_REACH, a straight drive along the truck's heading passing the goal within half the
     tolerance, the heading within its tolerance) the laws would curve off the line and back:
-    the final approach drives it straight instead, whatever `final_radius`.
+    the final approach drives it straight instead, whatever `final_radius`. A drive by the
+    laws sets `ctx.direction`.
     """
     nav = sample.nav
     if nav.rho < ctx.config.final_radius:
@@ -158,7 +159,8 @@ def start_mode(ctx: PhaseContext, sample: PoseSample) -> Mode:
     if not ctx.config.laws_only and on_the_line(ctx, sample.fix):
         ctx.on_line = True
         return Mode.HOLDING
-    return Mode.FORWARD if goal_region(nav.alpha) == FORWARD else Mode.BACKWARD
+    ctx.direction = goal_region(nav.alpha)                                      # (37)-(38)
+    return Mode.FORWARD if ctx.direction == FORWARD else Mode.BACKWARD
 
 
 def on_the_line(ctx: PhaseContext, fix: Pose2D) -> bool:
