@@ -40,6 +40,7 @@
     pose_noise:               # what the final approach averages against (core/pose_estimate.py)
       sigma_xy: 0.0058        # [m] of a fix per axis (uniform within 0.01 m: 0.01 / sqrt(3))
       sigma_theta: 0.00058    # [rad]
+    entry_length: 0.0         # [m] pallet entry: staged this far behind the goal (0: none)
     approach_speed: 1.0       # [m/s] final approach (braking to stop on the goal: a_max)
     direction_hysteresis: 0.2 # [rad] |alpha| past pi/2 before the direction flips
     direction_confirm: 3      # samples past the hysteresis before the direction flips

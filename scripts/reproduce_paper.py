@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from forklift_nav.core.parameters import CONTROLLER
+from forklift_nav.sim import docking_speed
 from forklift_nav.sim.montecarlo import BatchResult, random_cases, run_batch, throughput
 from forklift_nav.sim.parameters import NOISE_MODELS
 from forklift_nav.sim.scenario import (
@@ -36,7 +37,7 @@ from forklift_nav.sim.scenario import (
     ScenarioResult,
     UNLIMITED_TRUCK,
 )
-from forklift_nav.tools.plots import paper_figure, save
+from forklift_nav.tools.plots import entry_figure, paper_figure, save
 
 PARAMS = CONTROLLER.resolve()
 TOLERANCE = f"{PARAMS['xy_tolerance']:g} m, {PARAMS['yaw_tolerance']:g} rad"
@@ -142,6 +143,7 @@ def monte_carlo(cases: int) -> tuple[list[str], dict[tuple[str, str], BatchResul
                                   ('ours, robust, alpha\' not saturated', 'robust',
                                    {'phi_max': 1e9}),
                                   ('Nav2 graceful law', 'graceful', {}),
+                                  ('Nav2 docking server', 'docking', {}),
                                   ('Astolfi / Corke driveconfig', 'astolfi', {})]:
         for noise_model in NOISE_MODELS:
             t0 = time.perf_counter()
@@ -208,6 +210,42 @@ def docking_targets(cases: int, batches: dict[tuple[str, str], BatchResult],
         lines.append(f'- Section 6 {label}, k_v1 = 0.3, epsilon = 0.01, stop tolerances '
                      f'0.01 m / 0.005 rad: {inside}/{seeds} seeds within 0.02 m / 0.01 rad at '
                      f'{at:g} s (target all).')
+    return lines
+
+
+def docking_speed_lines(cases: int, figures: Path) -> list[str]:
+    """The controller v3 figures (`sim.docking_speed`), each with its target; the entry plot."""
+    seed = 22
+    r = docking_speed.measure(cases, seed)
+    entry = docking_speed.entry_batch(docking_speed.cases(cases, seed), seed)
+    save(entry_figure(entry, docking_speed.ENTRY_LENGTH, PARAMS['xy_tolerance']),
+         figures / 'pallet_entry.png')
+    n, ratio = r['cases'], r['tight_median_time_to_reached'] / r['median_time_to_reached']
+    lines = [
+        f"- Within {TOLERANCE} by the true pose: ours {r['ours_docked']}/{n} (target all), "
+        f"the Nav2 graceful law {r['graceful_docked']}/{n}, the Nav2 docking server "
+        f"{r['docking_docked']}/{n} (docked by its own rule {r['docking_reached']}/{n} in a "
+        f"median {r['docking_median_time_to_reached']:.1f} s, but it never turns to the "
+        f"heading: median heading error {r['docking_median_yaw_error']:.3f} rad).",
+        f"- Median t_ours / t_graceful over the {r['common']} cases both dock: "
+        f"{r['median_ours_over_graceful']:.2f} (target <= 0.85).",
+        f"- t / LB: median {r['median_over_bound']:.2f}, p90 {r['p90_over_bound']:.2f} "
+        "(target median <= 2.2; the graceful law's median "
+        f"{r['graceful_median_over_bound']:.2f}).",
+        f"- At 0.005 m / 0.002 rad: {r['tight_reached']}/{n} reached, "
+        f"{r['tight_docked']}/{n} within by the true pose; median time_to_reached "
+        f"{r['tight_median_time_to_reached']:.1f} s against {r['median_time_to_reached']:.1f} s "
+        f'at {TOLERANCE}: {ratio:.2f} x (target all, <= 1.3 x).',
+        f"- Pallet entry of {r['entry_length']:g} m: {r['entry_kept']}/{n} within {TOLERANCE} "
+        f"the whole way in and at the end (target all); the largest lateral offset "
+        f"{r['entry_max_lateral']:.4f} m, heading error {r['entry_max_heading']:.4f} rad; median "
+        f"time_to_reached {r['entry_median_time_to_reached']:.1f} s, "
+        f"{r['entry_median_cost']:+.1f} s against no entry (`figures/pallet_entry.png`).",
+    ]
+    for name, move in r['everyday'].items():
+        t = move['time_to_reached']
+        lines.append(f"- {name}: {fmt_time(t)} to reached (target {move['target']:.1f} s; "
+                     f"its bound {move['bound']:.1f} s).")
     return lines
 
 
@@ -330,8 +368,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         '',
         *docking_targets(args.cases, batches),
         '',
+        f'## Docking speed, the peers and the pallet entry: {args.cases} pairs',
+        '',
+        'Starts within 6 m of the origin, goals within 2 m, any headings, seed 22 '
+        '(`forklift_nav.sim.docking_speed`; `benchmarks/docking_speed.py` prints the same). LB '
+        'is the larger of the straight line\'s time at |v| <= v_max, |dv/dt| <= a_max and the '
+        'heading change at v_max / l.',
+        '',
+        *docking_speed_lines(args.cases, figures),
+        '',
         'Figures (seed 0, per-sample noise): `figures/fig06_09.png`, `figures/fig10_13.png`, '
-        '`figures/fig14_17.png`, `figures/fig18_21.png`.',
+        '`figures/fig14_17.png`, `figures/fig18_21.png`; the pallet entries: '
+        '`figures/pallet_entry.png`.',
         ''])
     (args.out / 'results.md').write_text(text)
     print(text)

@@ -11,6 +11,7 @@ there):
 | `Holding` (dock_phases) | holding | stands, fuses fixes until a `GoalChecker` decides |
 | `Aligning` (dock_phases) | aligning | turns in place to face the goal point or heading |
 | `Approaching` (dock_phases) | approaching | drives straight onto the goal point |
+| `Entering` (dock_phases) | entering | pallet entry: from the staging pose straight in |
 | `TurningInPlace` (dock_phases) | turning in place | to the goal heading (Remarks 1, 4) |
 | `Settling` (dock_phases) | settling | stands `settle_time`: reached, or a move |
 
@@ -30,7 +31,14 @@ from typing import NamedTuple
 
 from forklift_nav.core.control_laws import DriveCommand
 from forklift_nav.core.controller_config import ControllerConfig
-from forklift_nav.core.dock_phases import Aligning, Approaching, Holding, Settling, TurningInPlace
+from forklift_nav.core.dock_phases import (
+    Aligning,
+    Approaching,
+    Entering,
+    Holding,
+    Settling,
+    TurningInPlace,
+)
 from forklift_nav.core.geometry import Pose2D, relative
 from forklift_nav.core.law_phases import Escaping, LawDrive, Starting
 from forklift_nav.core.limits import limit_command, stop_command
@@ -79,7 +87,8 @@ class ConfigurationController:
         self._phases: dict[Mode, Phase] = {
             Mode.STARTING: Starting(), Mode.FORWARD: drive, Mode.BACKWARD: drive,
             Mode.ESCAPING: Escaping(), Mode.HOLDING: Holding(), Mode.ALIGNING: Aligning(),
-            Mode.APPROACHING: Approaching(), Mode.TURNING: TurningInPlace(),
+            Mode.APPROACHING: Approaching(), Mode.ENTERING: Entering(),
+            Mode.TURNING: TurningInPlace(),
             Mode.SETTLING: Settling(),
             **{m: _Inactive(m) for m in INACTIVE}}
         self.phase = self._phases[Mode.IDLE]
@@ -120,7 +129,7 @@ class ConfigurationController:
     def set_goal(self, goal: Pose2D) -> None:
         """A new goal replaces the old one; the direction is chosen at the next pose."""
         self.ctx.goal = goal
-        self.ctx.forced = self.ctx.on_line = False
+        self.ctx.new_drive()
         self._switch(Mode.STARTING, None)
 
     def cancel(self) -> None:
@@ -154,8 +163,10 @@ class ConfigurationController:
 
         A goal that was reached stays reached: the truck holds zero until the next goal,
         whatever faults came and went (a pose noisier after the fault must not start it).
+        A pallet entry starts again from its staging pose: the truck backs out first.
         """
         if self.mode not in INACTIVE:
+            self.ctx.restage()
             self._switch(Mode.STARTING, None)
 
     def step(self, pose: Pose2D, dt: float | None = None,
@@ -175,7 +186,7 @@ class ConfigurationController:
             ctx.command = stop_command(ctx.command, self.config.limits, interval)
             nav = None if ctx.goal is None else navigation_variables(pose, ctx.goal)
             return ControllerStatus(self.mode, ctx.command, nav, ctx.direction)
-        nav = navigation_variables(self._steering_pose(pose, motion), ctx.goal)
+        nav = navigation_variables(self._steering_pose(pose, motion), ctx.docking_goal)
         sample = PoseSample(pose, nav, motion)
         while True:
             wanted, following = self.phase.step(ctx, sample)

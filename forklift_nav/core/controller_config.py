@@ -8,6 +8,7 @@ import math
 from typing import Any
 
 from forklift_nav.core.control_laws import Gains
+from forklift_nav.core.entry import staging_tolerances
 from forklift_nav.core.limits import Limits
 from forklift_nav.core.pose_estimate import fixes_needed, supported_tolerance, Z_THETA, Z_XY
 
@@ -35,6 +36,7 @@ class ControllerConfig:
     escape_speed: float
     escape_time: float
     progress_timeout: float
+    entry_length: float          # [m] of the pallet entry (`core.entry`); 0: none
 
     def __post_init__(self) -> None:
         for name in ('wheelbase', 'xy_tolerance', 'yaw_tolerance', 'approach_speed',
@@ -55,6 +57,16 @@ class ControllerConfig:
             self._check_supported('xy_tolerance', self.xy_tolerance, self.sigma_xy, Z_XY, 'm')
             self._check_supported('yaw_tolerance', self.yaw_tolerance, self.sigma_theta,
                                   Z_THETA, 'rad')
+        if not 0.0 <= self.entry_length < math.inf:
+            raise ValueError(f'entry_length must be finite and >= 0, got {self.entry_length}')
+        if self.entry_length > 0.0:
+            if self.laws_only:
+                raise ValueError('entry_length needs the final approach: final_radius > 0')
+            xy, yaw = self.staging_tolerances
+            self._check_supported('the staging pose\'s xy tolerance', xy, self.sigma_xy, Z_XY,
+                                  'm')
+            self._check_supported('the staging pose\'s yaw tolerance', yaw, self.sigma_theta,
+                                  Z_THETA, 'rad')
 
     @property
     def laws_only(self) -> bool:
@@ -62,14 +74,9 @@ class ControllerConfig:
         return self.final_radius == 0.0
 
     @functools.cached_property
-    def max_fixes(self) -> int:
-        """Fixes after which a stand decides, whatever the estimate: enough for both tolerances.
-
-        Read at every standing sample; the config is frozen, so it is computed once.
-        """
-        return max(self.hold_samples,
-                   fixes_needed(self.xy_tolerance, self.sigma_xy, Z_XY),
-                   fixes_needed(self.yaw_tolerance, self.sigma_theta, Z_THETA))
+    def staging_tolerances(self) -> tuple[float, float]:
+        """[m], [rad] at the pallet entry's staging pose (`core.entry`); computed once."""
+        return staging_tolerances(self.xy_tolerance, self.yaw_tolerance, self.entry_length)
 
     def _check_supported(self, name: str, tolerance: float, sigma: float, z: float,
                          unit: str) -> None:
@@ -101,7 +108,7 @@ class ControllerConfig:
             raise ValueError(f"law must be 'robust' or 'nominal', not {p['law']!r}")
         floats = ('xy_tolerance', 'yaw_tolerance', 'settle_time', 'final_radius',
                   'max_hold_time', 'approach_speed', 'direction_hysteresis', 'escape_speed',
-                  'escape_time', 'progress_timeout')
+                  'escape_time', 'progress_timeout', 'entry_length')
         return cls(gains=gains, limits=limits, wheelbase=float(p['truck.wheelbase']),
                    robust=p['law'] == 'robust',
                    hold_samples=int(p['hold_samples']),

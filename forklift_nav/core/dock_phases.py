@@ -13,7 +13,12 @@ moves in steps the wheel odometry measures, carrying the estimate by it:
 - `Approaching` (`approaching`): drive straight to abeam the goal point, then `Holding`;
 - `TurningInPlace` (`turning in place`): turn to the goal heading (the rho = 0 case of
   Remarks 1 and 4; it does not move O_b), then `Settling`;
-- `Settling` (`settling`): stand `settle_time`, then reached, or another move.
+- `Settling` (`settling`): stand `settle_time`, then reached, or another move;
+- `Entering` (`entering`): the pallet entry (`core.entry`). Once a stand or a turn confirms
+  the truck on the goal's axis behind the staging pose, its lateral offset and heading within
+  the staging tolerances, it drives forward along the axis, the wheel straight, onto the goal
+  point, then holds. With the forks in, the moves are along the axis only: a truck off the
+  goal's tolerances there backs out to the staging pose and enters again.
 
 While it stands the wheel swings to where the next step needs it. Plain Python, no ROS.
 """
@@ -23,13 +28,13 @@ import math
 
 from forklift_nav.core.control_laws import DriveCommand, turn_in_place
 from forklift_nav.core.geometry import Pose2D, relative, wrap_angle
-from forklift_nav.core.goal_checker import GoalVerdict
+from forklift_nav.core.goal_checker import AXIS_SHARE, GoalVerdict
 from forklift_nav.core.limits import braking_speed
 from forklift_nav.core.modes import Mode
 from forklift_nav.core.navigation import FORWARD, navigation_variables, NavigationVariables
 from forklift_nav.core.phase import Phase, PhaseContext, PoseSample, Step
 
-__all__ = ['Aligning', 'Approaching', 'Holding', 'Settling', 'TurningInPlace']
+__all__ = ['Aligning', 'Approaching', 'Entering', 'Holding', 'Settling', 'TurningInPlace']
 
 # The final approach drives straight to the goal point when it is within ON_AXIS of the
 # tolerance from the truck's axis, else first turns in place to face it, until the drive would
@@ -45,9 +50,7 @@ __all__ = ['Aligning', 'Approaching', 'Holding', 'Settling', 'TurningInPlace']
 ON_AXIS = 0.5                # of xy_tolerance
 AIM = 0.25                   # of xy_tolerance
 # A drive along the goal's axis is taken when it ends within AXIS_SHARE of the tolerance by
-# the estimate: the rest is left for what averaging cannot see, a bias of the fixes (a
-# reflector map surveyed 1 cm off; the `bias` noise reading of `sim.plant.PoseNoise`).
-AXIS_SHARE = 0.5
+# the estimate (`core.goal_checker`).
 FACING = 0.02                # [rad] at most: the turn's speed there, k_theta l FACING, is low
 DONE = 5e-4                  # [m]
 STILL = 5e-4                 # [m]
@@ -113,7 +116,7 @@ class _Stand(_Docking):
         if self.fixes < least:
             return False
         doubling = n % cfg.hold_samples == 0 and (k := n // cfg.hold_samples) & (k - 1) == 0
-        return self.fixes == least or doubling or n >= cfg.max_fixes
+        return self.fixes == least or doubling or n >= ctx.goal_checker.max_fixes
 
     def _decide(self, ctx: PhaseContext) -> Step | None:
         """Reached, a turn, a move, the laws again, or (None) more fixes first.
@@ -122,16 +125,22 @@ class _Stand(_Docking):
         place does not move O_b, and its fixes count for the position too.
         """
         cfg, estimate, goal = ctx.config, ctx.estimate, ctx.docking_goal
-        held, last_call = ctx.estimated_pose, ctx.stand_fixes >= cfg.max_fixes
+        held, last_call = ctx.estimated_pose, ctx.stand_fixes >= ctx.goal_checker.max_fixes
+        if ctx.staging:
+            ready = _entry_verdict(ctx, last_call)
+            if ready is not GoalVerdict.OUTSIDE:
+                return None if ready is GoalVerdict.UNDECIDED else Step(None, Mode.ENTERING)
         nav = navigation_variables(held, goal)
         far = nav.rho > 1.5 * max(cfg.final_radius, cfg.xy_tolerance)
         if far and not (ctx.forced or ctx.on_line):
             return Step(_stand_still(ctx), Mode.STARTING)                      # Remark 4
         position = ctx.goal_checker.position(nav.rho, estimate.bound_xy, last_call)
-        if position is GoalVerdict.OUTSIDE:
-            return Step(None, _plan_move(ctx, held, nav))
         heading = ctx.goal_checker.heading(abs(wrap_angle(goal.theta - held.theta)),
                                            estimate.bound_theta, last_call)
+        if ctx.entered and GoalVerdict.OUTSIDE in (position, heading):
+            return Step(None, _move_in_pallet(ctx, held, heading))
+        if position is GoalVerdict.OUTSIDE:
+            return Step(None, _plan_move(ctx, held, nav))
         if heading is GoalVerdict.INSIDE and position is GoalVerdict.INSIDE:
             return Step(_stand_still(ctx), self._inside())
         if heading is GoalVerdict.OUTSIDE:
@@ -197,7 +206,7 @@ class TurningInPlace(_InPlace):
         """Turn on; once there, settle."""
         goal_theta = ctx.docking_goal.theta
         if abs(wrap_angle(goal_theta - ctx.estimated_pose.theta)) <= (
-                0.25 * ctx.config.yaw_tolerance):
+                0.25 * ctx.goal_checker.yaw_tolerance):
             return Step(DriveCommand(0.0, ctx.command.delta), Mode.SETTLING)
         return Step(self._turn(ctx, goal_theta), self.mode)
 
@@ -208,17 +217,26 @@ class Aligning(_InPlace):
     Facing the goal point, the target follows the estimate: the fixes fused while O_b stands
     in the turn sharpen the bearing the straight drive then takes. Along the goal's axis, the
     turn's fixes confirm the lateral offset or send the truck to face the point after all.
+    Staging for a pallet entry behind the staging pose, the truck enters once the fixes of the
+    turn, and of a stand after it while they are undecided, confirm the entry.
     """
 
     mode = Mode.ALIGNING
 
     def act(self, ctx: PhaseContext) -> Step:
         """Turn on; once there, drive (chained on: the odometry carries the estimate)."""
-        plan, cfg = ctx.plan, ctx.config
+        plan = ctx.plan
         target = ctx.docking_goal.theta if plan.along_goal else _facing(ctx)
-        done = 0.25 * cfg.yaw_tolerance if plan.along_goal else _facing_tolerance(ctx)
+        done = (0.25 * ctx.goal_checker.yaw_tolerance if plan.along_goal
+                else _facing_tolerance(ctx))
         if abs(wrap_angle(target - ctx.estimated_pose.theta)) > done:
             return Step(self._turn(ctx, target), self.mode)
+        if plan.along_goal and ctx.staging:
+            ready = _entry_verdict(ctx, ctx.stand_fixes >= ctx.goal_checker.max_fixes)
+            if ready is GoalVerdict.INSIDE:
+                return Step(None, Mode.ENTERING)
+            if ready is GoalVerdict.UNDECIDED:      # the wheel swings straight meanwhile
+                return Step(DriveCommand(0.0, 0.0), self.mode)
         if plan.along_goal and not _inside_along_goal(ctx):
             plan.along_goal = False
             return self.act(ctx)
@@ -243,6 +261,57 @@ class Approaching(_Docking):
                     self.mode)
 
 
+class Entering(Approaching):
+    """`entering`: the forks in, forward along the goal's axis onto the goal point."""
+
+    mode = Mode.ENTERING
+
+    def enter(self, ctx: PhaseContext, sample: PoseSample | None, came_from: Mode) -> None:
+        """The goal itself is docked on now, with its own tolerances."""
+        ctx.stage(False)
+        ctx.entered = True
+        ctx.plan.direction, ctx.plan.along_goal = FORWARD, True
+
+
+def _entry_verdict(ctx: PhaseContext, last_call: bool) -> GoalVerdict:
+    """Whether the estimate is ready for the entry: on the axis behind the staging pose.
+
+    Its lateral offset from the goal's axis and its heading error within the staging
+    tolerances (`core.entry`), and O_b no further in than the staging pose (within its
+    tolerance): the forks are still outside the pallet.
+    """
+    checker, goal, held = ctx.goal_checker, ctx.entry_goal, ctx.estimated_pose
+    local = relative(goal, held)                    # the truck in the goal's frame
+    if local.x > checker.xy_tolerance - ctx.config.entry_length:
+        return GoalVerdict.OUTSIDE
+    lateral = checker.position(abs(local.y), ctx.estimate.bound_xy, last_call)
+    heading = checker.heading(abs(wrap_angle(goal.theta - held.theta)),
+                              ctx.estimate.bound_theta, last_call)
+    if GoalVerdict.OUTSIDE in (lateral, heading):
+        return GoalVerdict.OUTSIDE
+    if GoalVerdict.UNDECIDED in (lateral, heading):
+        return GoalVerdict.UNDECIDED
+    return GoalVerdict.INSIDE
+
+
+def _move_in_pallet(ctx: PhaseContext, held: Pose2D, heading: GoalVerdict) -> Mode:
+    """With the forks in: along the goal's axis only, or back out to the staging pose.
+
+    A truck off the goal's axis by less than the tolerance, its heading not outside it,
+    moves along the axis onto the goal point; else it backs out along its own axis to the
+    staging pose (no turn in place with the forks in a pallet) and stages again.
+    """
+    local = relative(ctx.docking_goal, held)        # the truck in the goal's frame
+    if heading is not GoalVerdict.OUTSIDE and (
+            abs(local.y) + ctx.estimate.bound_xy <= ctx.goal_checker.xy_tolerance):
+        ctx.plan.direction = FORWARD if local.x < 0.0 else -FORWARD
+        return Mode.APPROACHING
+    ctx.entered = False
+    ctx.stage(True)
+    ctx.plan.direction = -FORWARD
+    return Mode.APPROACHING
+
+
 def _plan_move(ctx: PhaseContext, held: Pose2D, nav: NavigationVariables) -> Mode:
     """To the goal point: straight, after a turn in place to face it if it is to the side.
 
@@ -251,7 +320,7 @@ def _plan_move(ctx: PhaseContext, held: Pose2D, nav: NavigationVariables) -> Mod
     and if the fixes of the turn confirm it, drives along the axis: the one turn in place it
     needs anyway is then the only one. Otherwise the turn goes on to face the goal point.
     """
-    plan, tolerance = ctx.plan, ctx.config.xy_tolerance
+    plan, tolerance = ctx.plan, ctx.goal_checker.xy_tolerance
     local = relative(ctx.docking_goal, held)       # the truck in the goal's frame
     plan.along_goal = abs(local.y) <= AXIS_SHARE * tolerance       # confirmed by the turn
     if plan.along_goal:
@@ -286,17 +355,20 @@ def _stand_still(ctx: PhaseContext) -> DriveCommand:
 
 
 def _straight_on(ctx: PhaseContext) -> bool:
-    """Whether the goal point lies on the estimate's axis, a drive away."""
-    goal = ctx.docking_goal
+    """Whether the goal point lies on the estimate's axis, a drive away.
+
+    Staging for a pallet entry, the point is the goal's: the entry is the next drive.
+    """
+    goal = ctx.entry_goal if ctx.staging else ctx.docking_goal
     local = relative(ctx.estimated_pose, Pose2D(goal.x, goal.y, 0.0))
-    tolerance = ctx.config.xy_tolerance
+    tolerance = ctx.goal_checker.xy_tolerance
     return abs(local.y) <= ON_AXIS * tolerance and abs(local.x) > tolerance
 
 
 def _inside_along_goal(ctx: PhaseContext) -> bool:
     """Whether a drive along the goal's axis ends within AXIS_SHARE of the tolerance."""
     lateral = relative(ctx.docking_goal, ctx.estimated_pose).y
-    return abs(lateral) + ctx.estimate.bound_xy <= AXIS_SHARE * ctx.config.xy_tolerance
+    return abs(lateral) + ctx.estimate.bound_xy <= AXIS_SHARE * ctx.goal_checker.xy_tolerance
 
 
 def _facing(ctx: PhaseContext) -> float:
@@ -310,7 +382,7 @@ def _facing_tolerance(ctx: PhaseContext) -> float:
     """[rad] a heading off the goal point by this passes it within AIM of the tolerance."""
     held, goal = ctx.estimated_pose, ctx.docking_goal
     rho = math.hypot(goal.x - held.x, goal.y - held.y)
-    return min(FACING, AIM * ctx.config.xy_tolerance / max(rho, 1e-6))
+    return min(FACING, AIM * ctx.goal_checker.xy_tolerance / max(rho, 1e-6))
 
 
 def _steer_first(ctx: PhaseContext, wanted: DriveCommand) -> DriveCommand:

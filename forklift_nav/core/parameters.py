@@ -72,6 +72,8 @@ CONTROLLER = Schema('configuration_controller', (
           'within 0.01 m: 0.01 / sqrt(3))', 'm', 1e-4, 0.1),
     Param('pose_noise.sigma_theta', 0.00058, 'sigma of a NAV200 fix in heading', 'rad', 1e-5,
           0.1),
+    Param('entry_length', 0.0, "pallet entry: the truck docks this far behind the goal on its "
+          'axis, then drives the forks in straight; 0: none', 'm', 0.0, 5.0),
     Param('approach_speed', 1.0, 'speed of the final approach', 'm/s', 0.0, 2.0),
     Param('direction_hysteresis', 0.2, '|alpha| past pi/2 before the direction flips', 'rad',
           0.0, 1.5),

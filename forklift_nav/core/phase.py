@@ -5,10 +5,11 @@ A phase is one object per controller mode (`core.modes.Mode`; the laws' drive se
 for the next sample; or no command and the mode to hand over to at once, which then steps the
 same sample. `enter` runs on every hand-over into a phase. What crosses phases is in
 `PhaseContext`: the goal, the last command, the travel direction, the docking estimate and
-its counts, and the final approach's plan. The controller's own calls (`set_goal`, `cancel`,
-`restart`) make the other transitions. `TRANSITIONS` is the one table of them all;
-test/core/test_phases.py checks that the controller keeps to it, that every entry is taken,
-and that the table below says the same:
+its counts, the final approach's plan, and whether the truck is staging for a pallet entry
+(`core.entry`: the pose docked on is then the staging pose, with its tolerances). The
+controller's own calls (`set_goal`, `cancel`, `restart`) make the other transitions.
+`TRANSITIONS` is the one table of them all; test/core/test_phases.py checks that the
+controller keeps to it, that every entry is taken, and that the table below says the same:
 
 | from | to |
 |---|---|
@@ -17,11 +18,12 @@ and that the table below says the same:
 | forward | backward, escaping, holding, starting, idle |
 | backward | forward, escaping, holding, starting, idle |
 | escaping | forward, backward, holding, starting, idle |
-| holding | starting, aligning, approaching, turning in place, settling, idle |
-| aligning | approaching, starting, idle |
+| holding | starting, aligning, approaching, turning in place, settling, entering, idle |
+| aligning | approaching, entering, starting, idle |
 | approaching | holding, starting, idle |
+| entering | holding, starting, idle |
 | turning in place | settling, starting, idle |
-| settling | starting, aligning, approaching, turning in place, reached, idle |
+| settling | starting, aligning, approaching, turning in place, entering, reached, idle |
 | reached | starting, idle |
 
 A new goal (`starting`) and a cancel (`idle`) come from any phase. A fault stop is no phase:
@@ -36,6 +38,7 @@ from typing import NamedTuple
 
 from forklift_nav.core.control_laws import DriveCommand
 from forklift_nav.core.controller_config import ControllerConfig
+from forklift_nav.core.entry import staging_pose
 from forklift_nav.core.geometry import Pose2D, relative, wrap_angle
 from forklift_nav.core.goal_checker import GoalChecker
 from forklift_nav.core.modes import Mode
@@ -54,11 +57,14 @@ TRANSITIONS: dict[Mode, frozenset[Mode]] = {
     M.FORWARD: frozenset({M.BACKWARD, M.ESCAPING, M.HOLDING, *_COMMANDED}),
     M.BACKWARD: frozenset({M.FORWARD, M.ESCAPING, M.HOLDING, *_COMMANDED}),
     M.ESCAPING: frozenset({M.FORWARD, M.BACKWARD, M.HOLDING, *_COMMANDED}),
-    M.HOLDING: frozenset({M.ALIGNING, M.APPROACHING, M.TURNING, M.SETTLING, *_COMMANDED}),
-    M.ALIGNING: frozenset({M.APPROACHING, *_COMMANDED}),
+    M.HOLDING: frozenset({M.ALIGNING, M.APPROACHING, M.TURNING, M.SETTLING, M.ENTERING,
+                          *_COMMANDED}),
+    M.ALIGNING: frozenset({M.APPROACHING, M.ENTERING, *_COMMANDED}),
     M.APPROACHING: frozenset({M.HOLDING, *_COMMANDED}),
+    M.ENTERING: frozenset({M.HOLDING, *_COMMANDED}),
     M.TURNING: frozenset({M.SETTLING, *_COMMANDED}),
-    M.SETTLING: frozenset({M.ALIGNING, M.APPROACHING, M.TURNING, M.REACHED, *_COMMANDED}),
+    M.SETTLING: frozenset({M.ALIGNING, M.APPROACHING, M.TURNING, M.ENTERING, M.REACHED,
+                           *_COMMANDED}),
     M.REACHED: frozenset(_COMMANDED),
 }
 
@@ -105,6 +111,8 @@ class PhaseContext:
     stood: bool = False           # O_b stood over the last period
     plan: Plan = field(default_factory=Plan)
     fused: PoseSample | None = None   # the sample whose fix the estimate has taken
+    staging: bool = False         # docking on the pallet entry's staging pose first
+    entered: bool = False         # the forks went in: moves only along the goal's axis
 
     def __post_init__(self) -> None:
         self.estimate = PoseEstimate(self.config.sigma_xy, self.config.sigma_theta)
@@ -114,11 +122,37 @@ class PhaseContext:
         """New gains, limits or tolerances."""
         self.config = config
         self.estimate.sigma_xy, self.estimate.sigma_theta = config.sigma_xy, config.sigma_theta
-        self.goal_checker = GoalChecker(config.xy_tolerance, config.yaw_tolerance)
+        self.stage(self.staging)
+
+    def stage(self, staging: bool) -> None:
+        """Dock on the staging pose first (True), or on the goal itself."""
+        cfg = self.config
+        self.staging = staging and cfg.entry_length > 0.0
+        xy, yaw = cfg.staging_tolerances if self.staging else (cfg.xy_tolerance,
+                                                                cfg.yaw_tolerance)
+        self.goal_checker = GoalChecker(xy, yaw, cfg.sigma_xy, cfg.sigma_theta,
+                                        cfg.hold_samples)
+
+    def new_drive(self) -> None:
+        """A new goal: nothing of the last drive counts."""
+        self.forced = self.on_line = False
+        self.restage()
+
+    def restage(self) -> None:
+        """A new goal or a restart after a fault: a pallet entry starts again from staging."""
+        self.entered = False
+        self.stage(True)
 
     @property
     def docking_goal(self) -> Pose2D:
-        """The goal docked on: the controller steps its phases only while one is set."""
+        """The pose docked on now (the staging pose while staging); only while a goal is set."""
+        if self.goal is None:
+            raise RuntimeError('a phase stepped without a goal')
+        return staging_pose(self.goal, self.config.entry_length) if self.staging else self.goal
+
+    @property
+    def entry_goal(self) -> Pose2D:
+        """The goal the pallet entry drives to."""
         if self.goal is None:
             raise RuntimeError('a phase stepped without a goal')
         return self.goal
@@ -165,9 +199,10 @@ def start_mode(ctx: PhaseContext, sample: PoseSample) -> Mode:
 
 def on_the_line(ctx: PhaseContext, fix: Pose2D) -> bool:
     """Whether one straight drive from `fix` docks on the goal (`start_mode`)."""
-    goal, cfg = ctx.docking_goal, ctx.config
+    goal, checker = ctx.docking_goal, ctx.goal_checker
     local = relative(goal, fix)                      # the truck in the goal's frame
     heading_error = wrap_angle(goal.theta - fix.theta)
     miss = abs(local.y) + abs(local.x) * abs(math.sin(heading_error))
     return (math.hypot(local.x, local.y) <= LINE_REACH
-            and abs(heading_error) <= cfg.yaw_tolerance and miss <= 0.5 * cfg.xy_tolerance)
+            and abs(heading_error) <= checker.yaw_tolerance
+            and miss <= 0.5 * checker.xy_tolerance)

@@ -8,7 +8,9 @@ over the sample's PLC cycles (`sample_steps`). A brain is a bare controller
 feedback, both in the order the configuration_controller node gets them). The `Truck` is one
 truck or a batch; per truck the loop keeps the path length, the direction switches (sign
 flips of v cos(delta)), the time in each controller mode, when the controller first said
-`reached`, and when the TRUE pose last entered the goal's tolerance.
+`reached`, when the TRUE pose last entered the goal's tolerance, and over a pallet entry
+(from the first `entering` sample on) the TRUE pose's largest lateral offset from the goal's
+axis and heading error, with the trace of the offset against the distance to go.
 
 `sim.scenario`, `sim.montecarlo`, benchmarks/core_speed.py, benchmarks/bags.py and the tests'
 bag fixtures (test/bag_fixtures.py) all drive it.
@@ -190,6 +192,11 @@ class ClosedLoop:
         self.entered_at = np.full(n, np.nan)      # [s] the true pose's last entry: NaN outside
         self.mode_times: list[dict[str, float]] = [{} for _ in range(n)]
         self.xy_error, self.yaw_error = np.full(n, np.nan), np.full(n, np.nan)
+        self.entering = np.zeros(n, dtype=bool)       # a pallet entry has begun
+        self.entry_lateral = np.full(n, np.nan)       # [m] largest |offset| from the axis
+        self.entry_heading = np.full(n, np.nan)       # [rad] largest |heading error|
+        # Per sample with trucks in an entry: (their indices, distance to go, offset) [m].
+        self.entry_trace: list[tuple[np.ndarray, FloatArray, FloatArray]] = []
 
     @property
     def t(self) -> float:
@@ -236,6 +243,8 @@ class ClosedLoop:
             mode = brain.mode
             if mode is Mode.REACHED and math.isnan(self.reached_at[i]):
                 self.reached_at[i] = round(t, 9)
+            elif mode is Mode.ENTERING:
+                self.entering[i] = True
             times = self.mode_times[i]
             times[mode.value] = times.get(mode.value, 0.0) + held
         self._dt = held
@@ -292,6 +301,22 @@ class ClosedLoop:
         yaw_error = np.abs((goals[:, 2] - theta + math.pi) % (2 * math.pi) - math.pi)
         self.xy_error[self.active] = np.hypot(x - goals[:, 0], y - goals[:, 1])
         self.yaw_error[self.active] = yaw_error
+        entering = self.entering[self.active]
+        if entering.any():
+            self._track_entry(entering, x, y, yaw_error)
+
+    def _track_entry(self, entering: np.ndarray, x: Any, y: Any, yaw_error: Any) -> None:
+        """The entry's figures of the active trucks where `entering`, in the goal's frame."""
+        at = self.active[entering]
+        goals = self.goals[at]
+        dx = np.atleast_1d(x)[entering] - goals[:, 0]
+        dy = np.atleast_1d(y)[entering] - goals[:, 1]
+        c, s = np.cos(goals[:, 2]), np.sin(goals[:, 2])
+        lateral = np.abs(c * dy - s * dx)
+        self.entry_lateral[at] = np.fmax(self.entry_lateral[at], lateral)
+        self.entry_heading[at] = np.fmax(self.entry_heading[at],
+                                         np.atleast_1d(yaw_error)[entering])
+        self.entry_trace.append((at, -(c * dx + s * dy), c * dy - s * dx))
 
 
 def _as_lists(pose: tuple[Any, Any, Any]) -> tuple[list[float], list[float], list[float]]:

@@ -60,6 +60,9 @@ class BatchResult:
     faults: np.ndarray                    # faults the supervisor raised (0 when not supervised)
     first_fault_at: np.ndarray            # [s] the supervisor's first fault (NaN: none)
     first_fault: list[str]                # what it said ('' for none)
+    entry_lateral: npt.NDArray[np.float64]    # [m] over a pallet entry (NaN: none), TRUE pose
+    entry_heading: npt.NDArray[np.float64]    # [rad] likewise
+    entry_trace: list[tuple[np.ndarray, npt.NDArray[np.float64], npt.NDArray[np.float64]]]
 
     @property
     def within_tolerance(self) -> npt.NDArray[np.bool_]:
@@ -119,7 +122,9 @@ def run_batch(cases: Sequence[Case], *, law: str = 'robust', duration: float = 6
                        time_to_within_tolerance=loop.entered_at,
                        path_length=loop.path_length,
                        direction_switches=loop.direction_switches, faults=faults,
-                       first_fault_at=fault_at, first_fault=fault_text)
+                       first_fault_at=fault_at, first_fault=fault_text,
+                       entry_lateral=loop.entry_lateral, entry_heading=loop.entry_heading,
+                       entry_trace=loop.entry_trace)
 
 
 def throughput(trucks: int = 500, duration: float = 60.0, runs: int = 3) -> float:

@@ -1,6 +1,7 @@
 """Figures like the paper's Figs. 6-21: the path, position and heading, v_d and delta_d over time.
 
-`paper_figure` draws one setup per row beside the paper's numbers; `runs_figure` overlays runs.
+`paper_figure` draws one setup per row beside the paper's numbers; `runs_figure` overlays runs;
+`entry_figure` draws the pallet entries of a Monte Carlo batch.
 
 matplotlib is imported only here, with the Agg backend, so nothing else needs a display.
 """
@@ -26,6 +27,7 @@ from forklift_nav.sim.scenario import ScenarioResult, Trace
 
 if TYPE_CHECKING:
     from forklift_nav.bags.replay import ReplayResult
+    from forklift_nav.sim.montecarlo import BatchResult
 
 Pose = tuple[float, float, float]
 LENGTH, WIDTH = 1.3, 0.9     # drawn truck outline [m]: O_b to drive wheel, track
@@ -45,8 +47,9 @@ COLUMN_WIDTHS = (1.6, 2.4, 2.0, 2.5, 2.5, 2.5, 2.5)
 # A pale colour for each controller mode's band (driving blue, reached green, a fault red).
 MODE_COLORS = {Mode.IDLE: '#eeeeee', Mode.STARTING: '#fff3b0', Mode.FORWARD: '#c6dbef',
                Mode.BACKWARD: '#9ecae1', Mode.ESCAPING: '#dadaeb', Mode.HOLDING: '#fdd0a2',
-               Mode.ALIGNING: '#d4b9da', Mode.APPROACHING: '#ccebc5', Mode.TURNING: '#fde0ef',
-               Mode.SETTLING: '#d0f0f8', Mode.REACHED: '#74c476', Mode.STOPPED: '#fb6a4a'}
+               Mode.ALIGNING: '#d4b9da', Mode.APPROACHING: '#ccebc5', Mode.ENTERING: '#b8e186',
+               Mode.TURNING: '#fde0ef', Mode.SETTLING: '#d0f0f8', Mode.REACHED: '#74c476',
+               Mode.STOPPED: '#fb6a4a'}
 
 
 def _draw_truck(ax: plt.Axes, x: float, y: float, theta: float, color: str) -> None:
@@ -270,6 +273,35 @@ def paper_figure(runs: Sequence[tuple[str, ScenarioResult]], *, snapshot: float,
                    ncol=len(lines) + len(modes), fontsize=6, frameon=False)
         if title:
             fig.suptitle(title, fontsize=9)
+    return fig
+
+
+def entry_figure(batch: BatchResult, entry_length: float, xy_tolerance: float,
+                 title: str = '') -> Figure:
+    """Each truck's lateral offset from the goal's axis against its distance to go, TRUE pose.
+
+    From the first `entering` sample on (`sim.closed_loop.ClosedLoop`), with the tolerance and
+    the half of it the staging leaves for the entry (`core.entry`).
+    """
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    trucks: dict[int, tuple[list[float], list[float]]] = {}
+    for at, to_go, lateral in batch.entry_trace:
+        for i, d, y in zip(at.tolist(), to_go.tolist(), lateral.tolist(), strict=True):
+            line = trucks.setdefault(i, ([], []))
+            line[0].append(d)
+            line[1].append(1e3 * y)
+    for to_go_m, lateral_mm in trucks.values():
+        ax.plot(to_go_m, lateral_mm, lw=0.5, color='C0', alpha=0.4)
+    for level, style in ((xy_tolerance, '-'), (0.5 * xy_tolerance, ':')):
+        for sign in (1.0, -1.0):
+            ax.axhline(sign * 1e3 * level, color='C3', ls=style, lw=1.0)
+    ax.axvline(entry_length, color='0.5', ls='--', lw=0.8)
+    ax.set(xlabel='distance to go along the goal\'s axis [m] (the staging pose dashed)',
+           ylabel='lateral offset [mm]', xlim=(entry_length + 0.1, -0.05),
+           title=title or f'{len(trucks)} pallet entries of {entry_length:g} m: tolerance '
+                          'red, the half the entry may use dotted')
+    ax.grid(True, lw=0.3)
+    fig.tight_layout()
     return fig
 
 

@@ -1,8 +1,8 @@
 """`python -m forklift_nav.scenario`: simulate drives to a goal from the command line.
 
     python -m forklift_nav.scenario --start X Y THETA --goal X Y THETA [--duration S]
-        [--law robust|nominal|graceful|astolfi] [--no-noise] [--noise-model per-sample|bias]
-        [--no-slip] [--seed N]
+        [--law robust|nominal|graceful|docking|astolfi] [--no-noise]
+        [--noise-model per-sample|bias] [--no-slip] [--seed N]
         [--k-v1 K] [--k-v2 K] [--k-v3 K] [--epsilon E] [--xy-tolerance M]
         [--yaw-tolerance RAD] [--json] [--batch FILE.csv] [--plot FILE.png]
         [--params-file FILE.yaml]

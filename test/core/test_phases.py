@@ -63,13 +63,19 @@ def seen_at(seen: Seen, c: ConfigurationController) -> None:
 
 
 def drive_corpus(seen: Seen) -> list[ConfigurationController]:
-    """Controllers after drives that take the phases' own transitions."""
+    """Controllers after drives that take the phases' own transitions, pallet entries too."""
     cases = random_cases(60, seed=7, half_width=3.0)
     cases += [((0.05, 0.02, 0.3), (0.0, 0.0, 0.0)),        # starts inside final_radius
               ((0.3, 0.0, 0.0), (0.0, 0.0, 0.0)),          # behind the goal, on its axis
               ((0.0, 0.4, 3.0), (0.0, 0.0, 0.0))]
-    starts = tuple(np.array(axis) for axis in zip(*(c[0] for c in cases), strict=True))
+    entries = random_cases(12, seed=8, half_width=3.0)
+    entries += [((-1.4, 0.0, 0.02), (0.0, 0.0, 0.0)),     # on the axis, behind staging
+                ((-1.2, 0.0, 0.0), (0.0, 0.0, 0.0))]      # at the staging pose
+    starts = tuple(np.array(axis) for axis in zip(*(c[0] for c in cases + entries),
+                                                  strict=True))
     brains = [ControllerBrain(controller()) for _ in cases]
+    brains += [ControllerBrain(controller(entry_length=1.2)) for _ in entries]
+    cases += entries
     loop = ClosedLoop(Truck(PlantParams.from_config(), starts, seed=7), brains, 0.125)
     for i, case in enumerate(cases):
         loop.set_goal(i, case[1])
@@ -174,4 +180,5 @@ def test_the_progress_checker_gives_a_drive_up_after_its_timeout() -> None:
 ])
 def test_the_goal_checker_decides_by_the_bound(error: float, bound: float, last_call: bool,
                                                verdict: GoalVerdict) -> None:
-    assert GoalChecker(0.02, 0.01).position(error, bound, last_call) is verdict
+    checker = GoalChecker(0.02, 0.01, sigma_xy=0.0058, sigma_theta=0.00058, least=2)
+    assert checker.position(error, bound, last_call) is verdict
