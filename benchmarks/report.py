@@ -66,6 +66,11 @@ FIGURES = (
                      f"({r['tight_reached']} reached)",
            lambda r: r['tight_median_time_to_reached'] <= 1.3 * r['median_time_to_reached']
            and r['tight_reached'] == r['cases'], '<= 1.3 x, all reached'),
+    Figure('pallet entry of 1.2 m, 200 pairs: within the tolerances the whole way',
+           'docking_speed',
+           lambda r: f"{r['entry_kept']} of {r['cases']}, largest lateral "
+                     f"{1e3 * r['entry_max_lateral']:.1f} mm; {r['entry_median_cost']:+.1f} s",
+           lambda r: r['entry_kept'] == r['cases'], 'all, 0.02 m / 0.01 rad'),
     Figure('everyday moves: 1 m back, turn by pi, 5 cm sideways', 'docking_speed',
            lambda r: ', '.join(f"{m['time_to_reached']:.1f} s" for m in r['everyday'].values()),
            lambda r: all(m['time_to_reached'] is not None

@@ -3,8 +3,9 @@
 `Supervisor` takes goals, poses and the drive's feedback as the `configuration_controller` node
 receives them (plain values, stamps in nanoseconds and a steady time in seconds) and returns
 the command to send. It refuses a goal in another frame, with NaN or inf, with a quaternion
-that is not a unit rotation about z, or outside the workspace, and leaves the truck as it was;
-an empty frame id cancels (a CLI can send that). The truck never acts on one unchecked input:
+that is not a unit rotation about z, or outside the workspace (so is its pallet entry's staging
+pose, `core.entry`), and leaves the truck as it was; an empty frame id cancels (a CLI can send
+that). The truck never acts on one unchecked input:
 
 - every fix is checked against the wheel odometry (`core.pose_check`, `core.odometry`);
 - no pose for `pose_timeout`, or no `drive_feedback` for `feedback_timeout` while there is a
@@ -31,6 +32,7 @@ from forklift_nav.core.control_laws import DriveCommand
 from forklift_nav.core.controller import ConfigurationController, Mode
 from forklift_nav.core.controller_config import ControllerConfig
 from forklift_nav.core.drive_joints import DriveState
+from forklift_nav.core.entry import staging_pose
 from forklift_nav.core.geometry import is_planar_unit_quaternion, Pose2D, quaternion_to_yaw
 from forklift_nav.core.odometry import OdometrySample, WheelOdometry
 from forklift_nav.core.pose_check import PoseCheck, PoseCheckConfig
@@ -174,6 +176,14 @@ class Supervisor:
         if not (x_min <= position[0] <= x_max and y_min <= position[1] <= y_max):
             return (f'goal refused: ({position[0]:.3f}, {position[1]:.3f}) is outside the '
                     f'workspace x [{x_min}, {x_max}], y [{y_min}, {y_max}]')
+        entry = self.controller.config.entry_length
+        if entry > 0.0:       # the truck docks on the staging pose first (core.entry)
+            staged = staging_pose(Pose2D(position[0], position[1],
+                                         quaternion_to_yaw(*orientation)), entry)
+            if not (x_min <= staged.x <= x_max and y_min <= staged.y <= y_max):
+                return (f'goal refused: its staging pose ({staged.x:.3f}, {staged.y:.3f}), '
+                        f'entry_length {entry:g} m behind it, is outside the workspace '
+                        f'x [{x_min}, {x_max}], y [{y_min}, {y_max}]')
         return ''
 
     def cancel(self) -> None:

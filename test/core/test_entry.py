@@ -86,3 +86,26 @@ def test_off_the_axis_in_the_pallet_the_truck_backs_out_and_enters_again() -> No
     assert set(in_pallet) == {Mode.ENTERING, Mode.HOLDING}
     assert c.mode is Mode.ENTERING
     assert relative(GOAL, pose).x <= -ENTRY + 0.02            # out again before it enters
+
+
+def test_a_restart_in_the_pallet_backs_out_and_enters_again() -> None:
+    """After a fault stop the entry starts again from its staging pose, as a new one would."""
+    c = ConfigurationController(ControllerConfig.from_params(PARAMS, entry_length=ENTRY))
+    c.set_goal(GOAL)
+    pose = staging_pose(GOAL, ENTRY)
+    while relative(GOAL, pose).x < -0.6:           # halfway in
+        pose = drive(c, pose)
+    assert c.mode is Mode.ENTERING
+    while c.command.v != 0.0:                      # the supervisor's controlled stop
+        c.brake()
+        pose, _ = roll(pose, c.command.v * c.config.gains.period, c.command.delta,
+                       c.config.wheelbase)
+    c.restart()
+    modes = []
+    while c.mode is not Mode.ENTERING and len(modes) < 400:
+        pose = drive(c, pose)
+        modes.append(c.mode)
+        if relative(GOAL, pose).x > -ENTRY + 0.02:      # the forks still in: along the axis
+            assert c.mode in (Mode.STARTING, Mode.HOLDING, Mode.APPROACHING)
+    assert Mode.APPROACHING in modes                    # backed out
+    assert c.mode is Mode.ENTERING and relative(GOAL, pose).x <= -ENTRY + 0.02

@@ -126,6 +126,13 @@ def test_the_workspace_bounds_are_inside_it() -> None:
     assert supervisor.goals_refused == 0
 
 
+def test_a_pallet_entry_whose_staging_pose_is_outside_the_workspace_is_refused() -> None:
+    supervisor = Supervisor.from_params({**PARAMS, 'entry_length': 1.2})
+    facing_out = supervisor.on_goal('map', (-49.5, 0.0, 0.0), yaw_to_quaternion(0.0))
+    assert not facing_out[0] and 'staging pose (-50.700, 0.000)' in facing_out[1]
+    assert supervisor.on_goal('map', (-49.5, 0.0, 0.0), yaw_to_quaternion(math.pi))[0]
+
+
 def test_an_empty_frame_cancels_the_goal_and_stops_the_truck() -> None:
     supervisor = with_goal()
     last = drive(supervisor, 5)[-1]
