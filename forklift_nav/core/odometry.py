@@ -23,7 +23,9 @@ from forklift_nav.core.drive_joints import DriveState
 from forklift_nav.core.geometry import Pose2D
 
 HISTORY = 2.0        # [s] of samples kept for `at`
-EXTRAPOLATE = 0.2    # [s] a stamp this far past the last sample is extrapolated at its speed
+# [s] a stamp this far past the last sample is extrapolated at its speed; one this far before
+# the first sample is from before the wheels began (`began_after`)
+EXTRAPOLATE = 0.2
 # [s] between two samples further apart the path is not known (a paused node read only the
 # newest samples): a straight interpolation across a stop at 1.5 m/s^2 is off by a g^2 / 8,
 # 7.5 mm at 0.2 s, the fixes' own noise.
@@ -65,11 +67,24 @@ class WheelOdometry:
         self.acceleration = acceleration
         self._history: deque[OdometrySample] = deque()
         self._wheel_angle = 0.0
+        self._start_ns: int | None = None     # the first sample's stamp
 
     @property
     def latest(self) -> OdometrySample | None:
         """The newest sample (None before the first)."""
         return self._history[-1] if self._history else None
+
+    def began_after(self, stamp_ns: int) -> bool:
+        """Whether the first sample is stamped after `stamp_ns`, by at most EXTRAPOLATE.
+
+        Such a stamp is from just before the wheels began to measure, not from a gap in their
+        data: the feedback and the fixes come by different paths, so the first sample may
+        arrive before a fix measured a little earlier, as a fix may arrive before the sample
+        after it (EXTRAPOLATE is the skew of the two allowed either way). A stamp further
+        before it is older than that skew: a fix delayed that long, or a clock that is off.
+        """
+        return (self._start_ns is not None
+                and 0 < self._start_ns - stamp_ns <= EXTRAPOLATE * 1e9)
 
     def update(self, state: DriveState, wheel_radius: float, stamp_ns: int) -> OdometrySample:
         """One feedback sample; returns the odometry after it.
@@ -79,6 +94,7 @@ class WheelOdometry:
         """
         last = self.latest
         if last is None:
+            self._start_ns = stamp_ns
             sample = OdometrySample(stamp_ns, Pose2D(0.0, 0.0, 0.0), 0.0, 0.0, state.v,
                                     state.delta)
         else:

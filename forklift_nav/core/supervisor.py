@@ -249,9 +249,13 @@ class Supervisor:
         self._check_feedback(now)
         odometry = self.odometry.measured_at(stamp)
         if STALE_FEEDBACK in self.faults or (odometry is None
-                                             and self.odometry.latest is not None):
+                                             and self.odometry.latest is not None
+                                             and not self.odometry.began_after(stamp)):
             # The wheels have not said where the truck went since: nothing to check the fix
-            # against, so it drives nothing (the fixes agree anew once they are back).
+            # against, so it drives nothing (the fixes agree anew once they are back). A fix
+            # measured just before the wheels' first sample, though it came after it, is
+            # what it would have been had it come first: the start, nothing to compare with.
+            # The stamps decide, not which of the two messages the node took first.
             self.pose_check.distrust()
             self._raise(POSE_CHECK, 'pose check: no wheel odometry at the fix')
         elif self.pose_check.check(pose, stamp, odometry):

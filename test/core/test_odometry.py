@@ -99,3 +99,16 @@ def test_measured_at_gives_nothing_where_the_wheels_did_not_measure() -> None:
     assert odometry.measured_at(round((1.73 + EXTRAPOLATE) * 1e9)) is None
     assert odometry.measured_at(-1) is None
     assert WheelOdometry(PLANT.wheelbase).measured_at(0) is None
+
+
+def test_began_after_tells_a_stamp_just_before_the_first_sample() -> None:
+    odometry = WheelOdometry(PLANT.wheelbase)
+    assert not odometry.began_after(0)                                  # no sample yet
+    start = 10**9
+    for k in range(100):                                       # 4 s: the first no longer kept
+        odometry.update(DriveState(0.0, 0.0, 0.0, 0.0), R, start + k * 40_000_000)
+    assert odometry.began_after(start - 15_000_000)
+    assert odometry.began_after(start - round(EXTRAPOLATE * 1e9))
+    assert not odometry.began_after(start - round(EXTRAPOLATE * 1e9) - 1)    # older than that
+    assert not odometry.began_after(start) and not odometry.began_after(start + 1)
+    assert odometry.measured_at(start + 1) is None             # before the history: not this

@@ -474,3 +474,58 @@ def test_a_drive_that_does_not_follow_stops_the_truck_until_it_stands() -> None:
     assert stops_under_control(commands[-1].v, stopping)
     feedback(supervisor, x, t + T * (k + 12), v=0.0)
     assert 'drive tracking' not in supervisor.faults      # stopped and standing: cleared
+
+
+# --- fixes the wheels did not measure ------------------------------------------------------
+
+@pytest.mark.parametrize('feedback_first', [True, False])
+def test_a_fix_measured_just_before_the_first_wheel_sample_is_the_start(
+        feedback_first: bool) -> None:
+    """Whichever of the two came first: the stamps decide, not the order of arrival.
+
+    Three graphs started together: the first feedback sample came 3 ms before a fix stamped
+    15 ms before it (the two come by different paths).
+    """
+    supervisor = Supervisor.from_params(PARAMS)
+    fix_stamp = round(1.0e9)
+    wheels = [lambda: supervisor.on_feedback(DriveState(0.0, 0.0, 0.0, 0.0),
+                                             fix_stamp + 15_000_000, 1.027)]
+    fix = [lambda: supervisor.on_pose('map', START, 0.0, yaw_to_quaternion(0.0), 1.03,
+                                      fix_stamp)]
+    answers = [arrive() for arrive in (wheels + fix if feedback_first else fix + wheels)]
+    assert DriveCommand(0.0, 0.0) in answers                # the fix was taken: a command
+    assert supervisor.fault == '' and supervisor.faults_seen == 0
+    assert supervisor.on_goal('map', (0.0, 0.0, 0.0), yaw_to_quaternion(0.0))[0]
+    commands = drive(supervisor, 10, t0=1.0 + T)
+    assert supervisor.fault == '' and supervisor.faults_seen == 0
+    assert commands[-1].v > 0.0
+
+
+def test_a_fix_from_longer_before_the_first_wheel_sample_is_no_start() -> None:
+    """0.2 s is the skew of the two paths allowed: an older fix is late, or its clock off."""
+    supervisor = with_goal()
+    supervisor.on_feedback(DriveState(0.0, 0.0, 0.0, 0.0), round(0.21e9), 0.22)
+    assert supervisor.on_pose('map', START, 0.0, yaw_to_quaternion(0.0), 0.23, 0) == (
+        DriveCommand(0.0, 0.0))
+    assert supervisor.fault == 'pose check: no wheel odometry at the fix'
+
+
+@pytest.mark.parametrize('gap', ['lost', 'hole', 'older'])
+def test_a_fix_the_wheels_did_not_measure_stops_the_truck(gap: str) -> None:
+    """A fix the wheels did not measure is a fault, as before the start's allowance.
+
+    Past the newest sample by more than EXTRAPOLATE (the feedback lost), between two more
+    than INTERPOLATE apart, or older than the history kept.
+    """
+    supervisor = with_goal()
+    last = drive(supervisor, 30)[-1]                          # 3.6 s: the history is 2 s
+    t = 29 * T
+    assert last.v > 0.0 and supervisor.fault == ''
+    x = START + 0.29
+    fix = {'lost': t + 0.21, 'hole': t + 0.10, 'older': t - 2.1}[gap]
+    if gap == 'hole':               # no sample for 0.21 s, then a fix from inside the gap
+        feedback(supervisor, x, t + 0.21)
+    stop = supervisor.on_pose('map', x, 0.0, yaw_to_quaternion(0.0), t + 0.22,
+                              round(fix * 1e9))
+    assert supervisor.fault == 'pose check: no wheel odometry at the fix'
+    assert stop == DriveCommand(max(last.v - STOP_STEP, 0.0), last.delta)
