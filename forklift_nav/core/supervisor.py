@@ -116,6 +116,7 @@ class Supervisor:
         self._last_pose_time: float | None = None
         self._last_stamp_ns: int | None = None
         self._last_feedback_time: float | None = None
+        self._awaited_since: float | None = None   # the first check that needed a stream
         self._last_command_time: float | None = None
         self._off_track_since: int | None = None
         self._nav = (math.nan, math.nan, math.nan, math.nan)
@@ -292,6 +293,8 @@ class Supervisor:
             self._last_pose_time += unheard
         if self._last_feedback_time is not None:
             self._last_feedback_time += unheard
+        if self._awaited_since is not None:
+            self._awaited_since += unheard
         limit = min(self.config.pose_timeout, self.config.feedback_timeout)
         if gap > limit and self.controller.goal is not None and self._raise(
                 STALL, f'controller stall: the node did not run for {gap:.2f} s, longer '
@@ -331,13 +334,25 @@ class Supervisor:
     def _stale(last: float | None, now: float, timeout: float) -> bool:
         return last is not None and now - last > timeout
 
+    def _silent(self, last: float | None, now: float, timeout: float) -> bool:
+        """Whether a stream has been silent for more than `timeout` at `now` [s].
+
+        Since its last message; one never heard, since the first check that needed it (a goal
+        that comes just before the first pose or feedback, as on a graph that starts, finds the
+        truck standing: without a pose the controller commands nothing).
+        """
+        if last is None:
+            if self._awaited_since is None:
+                self._awaited_since = now
+            last = self._awaited_since
+        return now - last > timeout
+
     def _check_feedback(self, now: float) -> None:
         """No feedback while there is a goal (or since it stopped) is a fault."""
         timeout = self.config.feedback_timeout
         if self._last_feedback_time is None and self.controller.goal is None:
             return                        # nothing heard and nothing to do: no fault
-        stale = self._last_feedback_time is None or self._stale(self._last_feedback_time, now,
-                                                                  timeout)
+        stale = self._silent(self._last_feedback_time, now, timeout)
         if stale and self._raise(STALE_FEEDBACK,
                                  f'stale feedback: no drive_feedback for more than {timeout:g} s'):
             self.pose_check.distrust()
@@ -350,7 +365,7 @@ class Supervisor:
         timeout = self.config.pose_timeout
         if self._last_pose_time is None and self.controller.goal is None:
             return None                   # nothing heard yet and nothing to do: no fault
-        if self._last_pose_time is None or self._stale(self._last_pose_time, now, timeout):
+        if self._silent(self._last_pose_time, now, timeout):
             self._raise(STALE_POSE, f'stale pose: none for more than {timeout:g} s')
         self._check_feedback(now)
         if self.faults:

@@ -163,7 +163,11 @@ def test_with_nothing_heard_and_nothing_to_do_there_is_no_fault() -> None:
     supervisor = Supervisor.from_params(PARAMS)
     assert supervisor.on_tick(100.0) is None and supervisor.fault == ''
     assert supervisor.on_goal('map', (1.0, 0.0, 0.0), yaw_to_quaternion(0.0))[0]
-    assert supervisor.on_tick(100.0) == DriveCommand(0.0, 0.0)   # a goal but no pose yet
+    # A goal just before the first pose and feedback (a graph that starts): they have their
+    # timeouts from the first check that needs them; the truck stands meanwhile.
+    assert supervisor.on_tick(100.0) is None and supervisor.fault == ''
+    assert supervisor.on_tick(100.0 + PARAMS['feedback_timeout'] - 0.01) is None
+    assert supervisor.on_tick(100.0 + TIMEOUT + 0.01) == DriveCommand(0.0, 0.0)
     assert supervisor.fault.startswith('stale pose')
     assert set(supervisor.faults) == {'stale pose', 'stale feedback'}
 
