@@ -11,6 +11,7 @@ there):
 | `Holding` (dock_phases) | holding | stands, fuses fixes until a `GoalChecker` decides |
 | `Aligning` (dock_phases) | aligning | turns in place to face the goal point or heading |
 | `Approaching` (dock_phases) | approaching | drives straight onto the goal point |
+| `Repositioning` (dock_phases) | repositioning | a leg along its axis: both turns short |
 | `Entering` (dock_phases) | entering | pallet entry: from the staging pose straight in |
 | `TurningInPlace` (dock_phases) | turning in place | to the goal heading (Remarks 1, 4) |
 | `Settling` (dock_phases) | settling | stands `settle_time`: reached, or a move |
@@ -36,6 +37,7 @@ from forklift_nav.core.dock_phases import (
     Approaching,
     Entering,
     Holding,
+    Repositioning,
     Settling,
     TurningInPlace,
 )
@@ -87,7 +89,8 @@ class ConfigurationController:
         self._phases: dict[Mode, Phase] = {
             Mode.STARTING: Starting(), Mode.FORWARD: drive, Mode.BACKWARD: drive,
             Mode.ESCAPING: Escaping(), Mode.HOLDING: Holding(), Mode.ALIGNING: Aligning(),
-            Mode.APPROACHING: Approaching(), Mode.ENTERING: Entering(),
+            Mode.APPROACHING: Approaching(), Mode.REPOSITIONING: Repositioning(),
+            Mode.ENTERING: Entering(),
             Mode.TURNING: TurningInPlace(),
             Mode.SETTLING: Settling(),
             **{m: _Inactive(m) for m in INACTIVE}}

@@ -11,6 +11,9 @@ moves in steps the wheel odometry measures, carrying the estimate by it:
 - `Aligning` (`aligning`): turn in place to face the goal point if it is to the side, or to the
   goal heading when the truck is on the goal's axis already; then, chained on, `Approaching`;
 - `Approaching` (`approaching`): drive straight to abeam the goal point, then `Holding`;
+- `Repositioning` (`repositioning`): where the goal point is beside the truck, first a straight
+  leg along its axis, from whose end both turns in place are short (`_via_leg`); then
+  `Holding`, which measures anew and plans the approach;
 - `TurningInPlace` (`turning in place`): turn to the goal heading (the rho = 0 case of
   Remarks 1 and 4; it does not move O_b), then `Settling`;
 - `Settling` (`settling`): stand `settle_time`, then reached, or another move;
@@ -27,14 +30,15 @@ from __future__ import annotations
 import math
 
 from forklift_nav.core.control_laws import DriveCommand, turn_in_place
-from forklift_nav.core.geometry import Pose2D, relative, wrap_angle
+from forklift_nav.core.geometry import compose, Pose2D, relative, wrap_angle
 from forklift_nav.core.goal_checker import AXIS_SHARE, GoalVerdict
-from forklift_nav.core.limits import braking_speed
+from forklift_nav.core.limits import braking_speed, travel_time
 from forklift_nav.core.modes import Mode
 from forklift_nav.core.navigation import FORWARD, navigation_variables, NavigationVariables
 from forklift_nav.core.phase import Phase, PhaseContext, PoseSample, Step
 
-__all__ = ['Aligning', 'Approaching', 'Entering', 'Holding', 'Settling', 'TurningInPlace']
+__all__ = ['Aligning', 'Approaching', 'Entering', 'Holding', 'Repositioning', 'Settling',
+           'TurningInPlace']
 
 # The final approach drives straight to the goal point when it is within ON_AXIS of the
 # tolerance from the truck's axis, else first turns in place to face it, until the drive would
@@ -248,10 +252,14 @@ class Approaching(_Docking):
 
     mode = Mode.APPROACHING
 
+    def target(self, ctx: PhaseContext) -> Pose2D:
+        """The point the drive ends abeam of."""
+        return ctx.docking_goal
+
     def act(self, ctx: PhaseContext) -> Step:
         """Drive on, braking onto the point; there, hold."""
-        goal = ctx.docking_goal
-        remaining = relative(ctx.estimated_pose, Pose2D(goal.x, goal.y, 0.0)).x
+        target = self.target(ctx)
+        remaining = relative(ctx.estimated_pose, Pose2D(target.x, target.y, 0.0)).x
         if abs(remaining) < DONE or remaining * ctx.plan.direction <= 0.0:
             return Step(DriveCommand(0.0, ctx.command.delta), Mode.HOLDING)
         speed = min(ctx.config.approach_speed,
@@ -259,6 +267,18 @@ class Approaching(_Docking):
                                   ctx.config.gains.period))
         return Step(_steer_first(ctx, DriveCommand(math.copysign(speed, remaining), 0.0)),
                     self.mode)
+
+
+class Repositioning(Approaching):
+    """`repositioning`: the plan's straight leg along the truck's axis (`_via_leg`)."""
+
+    mode = Mode.REPOSITIONING
+
+    def target(self, ctx: PhaseContext) -> Pose2D:
+        """The leg's end."""
+        if ctx.plan.via is None:
+            raise RuntimeError('repositioning without a leg planned')
+        return ctx.plan.via
 
 
 class Entering(Approaching):
@@ -321,14 +341,60 @@ def _plan_move(ctx: PhaseContext, held: Pose2D, nav: NavigationVariables) -> Mod
     needs anyway is then the only one. Otherwise the turn goes on to face the goal point.
     """
     plan, tolerance = ctx.plan, ctx.goal_checker.xy_tolerance
+    plan.via = None
     local = relative(ctx.docking_goal, held)       # the truck in the goal's frame
     plan.along_goal = abs(local.y) <= AXIS_SHARE * tolerance       # confirmed by the turn
     if plan.along_goal:
         plan.direction = FORWARD if local.x < 0.0 else -FORWARD
         return Mode.ALIGNING
     across = nav.rho * math.sin(nav.alpha)         # goal in the body frame of the estimate
+    if abs(across) <= ON_AXIS * tolerance:
+        plan.direction = -FORWARD if abs(nav.alpha) > 0.5 * math.pi else FORWARD
+        return Mode.APPROACHING
+    plan.via = _via_leg(ctx, held)
+    if plan.via is not None:
+        plan.direction = FORWARD if relative(held, plan.via).x > 0.0 else -FORWARD
+        return Mode.REPOSITIONING
     plan.direction = -FORWARD if abs(nav.alpha) > 0.5 * math.pi else FORWARD
-    return Mode.APPROACHING if abs(across) <= ON_AXIS * tolerance else Mode.ALIGNING
+    return Mode.ALIGNING
+
+
+def _via_leg(ctx: PhaseContext, held: Pose2D) -> Pose2D | None:
+    """Where to drive first along the truck's axis, so that both turns in place are short.
+
+    A goal point beside the truck costs two long turns in place: to face it, then to the goal
+    heading. Driven first along its axis to where the point lies beta = sqrt(|y| / l) off it
+    (y the point's offset from the axis), the truck turns by about beta twice: beta minimises
+    the rolls of the leg and of both turns, 2 sqrt(|y| / (a beta)) + 2 sqrt(l beta / a) with
+    tan(beta) ~ beta. The leg ends within `final_radius` of the point, and is taken when the
+    time it costs (the leg, the stand after it, the longer drive; `limits.travel_time`) is
+    below the turns' time it saves. The wheel's swings are the same either way. None: no leg.
+    """
+    cfg, goal = ctx.config, ctx.docking_goal
+    point = relative(held, Pose2D(goal.x, goal.y, 0.0))     # in the truck's frame
+    x, y = point.x, abs(point.y)
+    if math.hypot(x, y) <= ctx.goal_checker.xy_tolerance:  # no move to come
+        return None
+    reach = min(y / math.tan(math.sqrt(y / cfg.wheelbase)),
+                math.sqrt(max(cfg.final_radius ** 2 - y ** 2, 0.0)))
+    if reach - abs(x) <= ctx.goal_checker.xy_tolerance:     # facing it turns little already
+        return None
+    limits, error = cfg.limits, wrap_angle(goal.theta - held.theta)
+    side = 1.0 if x >= 0.0 else -1.0          # the leg backs away from the point's side
+
+    def turns(bearing: float) -> float:       # to face the point (either end), then to the goal
+        facing = wrap_angle(bearing - math.pi) if abs(bearing) > 0.5 * math.pi else bearing
+        return sum(travel_time(cfg.wheelbase * abs(a), limits.turn_rate_max * cfg.wheelbase,
+                               limits.a_max) for a in (facing, error - facing))
+
+    def drive(distance: float) -> float:
+        return travel_time(distance, cfg.approach_speed, limits.a_max)
+
+    direct = turns(math.atan2(point.y, x)) + drive(math.hypot(x, y))
+    leg = abs(x - side * reach)
+    via = (drive(leg) + cfg.hold_samples * cfg.gains.period
+           + turns(math.atan2(point.y, side * reach)) + drive(math.hypot(reach, y)))
+    return compose(held, Pose2D(x - side * reach, 0.0, 0.0)) if via < direct else None
 
 
 def _stand_still(ctx: PhaseContext) -> DriveCommand:
@@ -343,7 +409,7 @@ def _stand_still(ctx: PhaseContext) -> DriveCommand:
     delta = ctx.command.delta
     if ctx.command.v != 0.0 or not ctx.stood or ctx.estimate.pose is None:
         return DriveCommand(0.0, delta)
-    if _straight_on(ctx):
+    if _straight_on(ctx) or _via_leg(ctx, ctx.estimate.pose) is not None:
         ready = 0.0
     else:
         lean = delta if delta != 0.0 else -wrap_angle(ctx.docking_goal.theta

@@ -69,6 +69,13 @@ def braking_speed(distance: float, a_max: float, period: float) -> float:
     return a_max * (math.sqrt(period ** 2 + 2.0 * distance / a_max) - period)
 
 
+def travel_time(distance: float, v_max: float, a_max: float) -> float:
+    """[s] to cover `distance` [m] from standstill to standstill at |v| <= v_max, |a| <= a_max."""
+    if distance * a_max <= v_max ** 2:            # a triangle: v_max is never reached
+        return 2.0 * math.sqrt(distance / a_max)
+    return distance / v_max + v_max / a_max
+
+
 def clamp(value: float, bound: float) -> float:
     """`value` within [-bound, bound] (written out: the controller's hot path calls it)."""
     return bound if value > bound else -bound if value < -bound else value

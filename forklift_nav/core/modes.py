@@ -15,6 +15,7 @@ class Mode(enum.Enum):
     HOLDING = 'holding'
     ALIGNING = 'aligning'
     APPROACHING = 'approaching'
+    REPOSITIONING = 'repositioning'   # a leg along the axis, from where the turns are short
     ENTERING = 'entering'       # the pallet entry: straight along the goal's axis
     TURNING = 'turning in place'
     SETTLING = 'settling'

@@ -9,7 +9,8 @@ its counts, the final approach's plan, and whether the truck is staging for a pa
 (`core.entry`: the pose docked on is then the staging pose, with its tolerances). The
 controller's own calls (`set_goal`, `cancel`, `restart`) make the other transitions.
 `TRANSITIONS` is the one table of them all; test/core/test_phases.py checks that the
-controller keeps to it, that every entry is taken, and that the table below says the same:
+controller keeps to it, that every entry is taken, and that the table below says the same
+(a row with no "from" goes on the row above):
 
 | from | to |
 |---|---|
@@ -18,12 +19,15 @@ controller keeps to it, that every entry is taken, and that the table below says
 | forward | backward, escaping, holding, starting, idle |
 | backward | forward, escaping, holding, starting, idle |
 | escaping | forward, backward, holding, starting, idle |
-| holding | starting, aligning, approaching, turning in place, settling, entering, idle |
+| holding | starting, aligning, approaching, repositioning, turning in place, settling, |
+| | entering, idle |
 | aligning | approaching, entering, starting, idle |
 | approaching | holding, starting, idle |
+| repositioning | holding, starting, idle |
 | entering | holding, starting, idle |
 | turning in place | settling, starting, idle |
-| settling | starting, aligning, approaching, turning in place, entering, reached, idle |
+| settling | starting, aligning, approaching, repositioning, turning in place, entering, |
+| | reached, idle |
 | reached | starting, idle |
 
 A new goal (`starting`) and a cancel (`idle`) come from any phase. A fault stop is no phase:
@@ -57,14 +61,15 @@ TRANSITIONS: dict[Mode, frozenset[Mode]] = {
     M.FORWARD: frozenset({M.BACKWARD, M.ESCAPING, M.HOLDING, *_COMMANDED}),
     M.BACKWARD: frozenset({M.FORWARD, M.ESCAPING, M.HOLDING, *_COMMANDED}),
     M.ESCAPING: frozenset({M.FORWARD, M.BACKWARD, M.HOLDING, *_COMMANDED}),
-    M.HOLDING: frozenset({M.ALIGNING, M.APPROACHING, M.TURNING, M.SETTLING, M.ENTERING,
-                          *_COMMANDED}),
+    M.HOLDING: frozenset({M.ALIGNING, M.APPROACHING, M.REPOSITIONING, M.TURNING, M.SETTLING,
+                          M.ENTERING, *_COMMANDED}),
     M.ALIGNING: frozenset({M.APPROACHING, M.ENTERING, *_COMMANDED}),
     M.APPROACHING: frozenset({M.HOLDING, *_COMMANDED}),
+    M.REPOSITIONING: frozenset({M.HOLDING, *_COMMANDED}),
     M.ENTERING: frozenset({M.HOLDING, *_COMMANDED}),
     M.TURNING: frozenset({M.SETTLING, *_COMMANDED}),
-    M.SETTLING: frozenset({M.ALIGNING, M.APPROACHING, M.TURNING, M.ENTERING, M.REACHED,
-                           *_COMMANDED}),
+    M.SETTLING: frozenset({M.ALIGNING, M.APPROACHING, M.REPOSITIONING, M.TURNING, M.ENTERING,
+                           M.REACHED, *_COMMANDED}),
     M.REACHED: frozenset(_COMMANDED),
 }
 
@@ -90,6 +95,7 @@ class Plan:
 
     direction: int = FORWARD     # of the straight drive onto the goal point
     along_goal: bool = False     # turn to the goal heading first, then drive along its axis
+    via: Pose2D | None = None    # the end of a repositioning leg along the truck's axis
 
 
 @dataclass

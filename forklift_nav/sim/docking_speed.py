@@ -20,12 +20,12 @@ from typing import Any
 
 import numpy as np
 
+from forklift_nav.core.limits import travel_time
 from forklift_nav.core.parameters import CONTROLLER
 from forklift_nav.sim.montecarlo import BatchResult, Case, run_batch
 from forklift_nav.sim.scenario import run_scenario
 
-__all__ = ['ENTRY_LENGTH', 'TIGHT', 'cases', 'entry_batch', 'everyday', 'lower_bound', 'measure',
-           'trapezoid']
+__all__ = ['ENTRY_LENGTH', 'TIGHT', 'cases', 'entry_batch', 'everyday', 'lower_bound', 'measure']
 
 START_RADIUS, GOAL_RADIUS = 6.0, 2.0     # [m]
 TIGHT: dict[str, Any] = {'xy_tolerance': 0.005, 'yaw_tolerance': 0.002}
@@ -48,18 +48,11 @@ def cases(n: int, seed: int) -> list[Case]:
     return drawn
 
 
-def trapezoid(distance: float, v_max: float, a_max: float) -> float:
-    """[s] to cover `distance` from standstill to standstill at |v| <= v_max, |a| <= a_max."""
-    if distance * a_max <= v_max ** 2:            # a triangle: v_max is never reached
-        return 2.0 * math.sqrt(distance / a_max)
-    return distance / v_max + v_max / a_max
-
-
 def lower_bound(case: Case, v_max: float, a_max: float, wheelbase: float) -> float:
     """LB: the straight line's time, or the turn's at the wheel's top speed."""
     (sx, sy, st), (gx, gy, gt) = case
     turn = abs(math.remainder(gt - st, 2 * math.pi))
-    return max(trapezoid(math.hypot(gx - sx, gy - sy), v_max, a_max),
+    return max(travel_time(math.hypot(gx - sx, gy - sy), v_max, a_max),
                turn / (v_max / wheelbase))
 
 
@@ -70,9 +63,9 @@ def everyday(v_max: float, a_max: float, wheelbase: float, rate_max: float) -> d
     plus v's trapezoid over the wheel's path pi l), 5 cm sideways (under 8 s).
     """
     swing = (math.pi / 2) / rate_max
-    moves = {'1 m straight back': ((1.0, 0.0, 0.0), trapezoid(1.0, v_max, a_max), 1.5),
+    moves = {'1 m straight back': ((1.0, 0.0, 0.0), travel_time(1.0, v_max, a_max), 1.5),
              'turn in place by pi': ((0.0, 0.0, math.pi),
-                                     swing + trapezoid(math.pi * wheelbase, v_max, a_max), 1.2),
+                                     swing + travel_time(math.pi * wheelbase, v_max, a_max), 1.2),
              '5 cm sideways': ((0.0, 0.05, 0.0), 8.0, 1.0)}
     found = {}
     for name, (start, bound, factor) in moves.items():

@@ -48,8 +48,8 @@ COLUMN_WIDTHS = (1.6, 2.4, 2.0, 2.5, 2.5, 2.5, 2.5)
 MODE_COLORS = {Mode.IDLE: '#eeeeee', Mode.STARTING: '#fff3b0', Mode.FORWARD: '#c6dbef',
                Mode.BACKWARD: '#9ecae1', Mode.ESCAPING: '#dadaeb', Mode.HOLDING: '#fdd0a2',
                Mode.ALIGNING: '#d4b9da', Mode.APPROACHING: '#ccebc5', Mode.ENTERING: '#b8e186',
-               Mode.TURNING: '#fde0ef', Mode.SETTLING: '#d0f0f8', Mode.REACHED: '#74c476',
-               Mode.STOPPED: '#fb6a4a'}
+               Mode.REPOSITIONING: '#e5f5e0', Mode.TURNING: '#fde0ef', Mode.SETTLING: '#d0f0f8',
+               Mode.REACHED: '#74c476', Mode.STOPPED: '#fb6a4a'}
 
 
 def _draw_truck(ax: plt.Axes, x: float, y: float, theta: float, color: str) -> None:

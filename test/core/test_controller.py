@@ -236,6 +236,27 @@ def test_a_5_mm_2_mrad_dock_ends_inside_and_no_move_leaves_it_further(start, see
         assert error[end] <= error[k] + 0.001, (trace.t[k], error[k], error[end])
 
 
+@pytest.mark.parametrize('seed', range(2))
+@pytest.mark.parametrize('lateral', [0.05, -0.1])
+def test_beside_the_goal_point_a_leg_along_the_axis_makes_both_turns_short(seed, lateral):
+    """No quarter turns: along the axis, face the point at a slant, drive, turn back."""
+    result = run_scenario((0.0, lateral, 0.0), (0.0, 0.0, 0.0), duration=20.0, seed=seed,
+                          record=True)
+    assert result.reached and result.final_xy_error <= 0.02 and result.final_yaw_error <= 0.01
+    trace = result.trace
+    modes = [m for k, m in enumerate(trace.mode) if k == 0 or m != trace.mode[k - 1]]
+    assert modes[:2] == ['holding', 'repositioning'], modes
+    leg = [k for k, m in enumerate(trace.mode) if m == 'repositioning']
+    assert all(trace.v_d[k] == 0.0 or trace.delta_d[k] == 0.0
+               for k in leg)                      # straight (or steering, standing)
+    assert max(abs(theta) for _, _, theta in trace.true_pose) < 0.4            # no quarter turn
+    # The plan as a whole leaves the truck nearer: the approach after the leg ends nearer
+    # to the goal than the leg began.
+    error = [math.hypot(x, y) for x, y, _ in trace.true_pose]
+    end = max(k for k, m in enumerate(trace.mode) if m == 'approaching')
+    assert error[end + 1] < error[leg[0]]
+
+
 @pytest.mark.parametrize('lateral, ready', [(0.05, 0.5 * math.pi), (0.0, 0.0)])
 def test_a_standing_truck_sets_its_wheel_for_the_next_move_while_it_measures(lateral, ready):
     """Beside the goal's line the wheel goes across (a turn in place follows), on it straight."""

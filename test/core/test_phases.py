@@ -34,11 +34,16 @@ def controller(**overrides: object) -> ConfigurationController:
 def documented() -> dict[Mode, frozenset[Mode]]:
     """The table of core/phase.py's docstring."""
     assert phase.__doc__ is not None
-    table = {}
+    table: dict[Mode, frozenset[Mode]] = {}
+    row: Mode | None = None
     for line in phase.__doc__.splitlines():
-        cells = [c.strip() for c in line.strip().strip('|').split('|')]
-        if len(cells) == 2 and cells[0] in {m.value for m in Mode}:
-            table[Mode(cells[0])] = frozenset(Mode(t.strip()) for t in cells[1].split(','))
+        cells = [c.strip() for c in line.strip()[1:-1].split('|')]
+        if len(cells) != 2 or not (cells[0] in {m.value for m in Mode} or cells[0] == ''):
+            continue
+        row = Mode(cells[0]) if cells[0] else row        # an empty "from" goes on
+        assert row is not None
+        targets = {Mode(t.strip()) for t in cells[1].split(',') if t.strip()}
+        table[row] = table.get(row, frozenset()) | targets
     return table
 
 
