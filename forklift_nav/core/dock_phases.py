@@ -12,8 +12,8 @@ moves in steps the wheel odometry measures, carrying the estimate by it:
   goal heading when the truck is on the goal's axis already; then, chained on, `Approaching`;
 - `Approaching` (`approaching`): drive straight to abeam the goal point, then `Holding`;
 - `Repositioning` (`repositioning`): where the goal point is beside the truck, first a straight
-  leg along its axis, from whose end both turns in place are short (`_via_leg`); then
-  `Holding`, which measures anew and plans the approach;
+  leg along its axis, from whose end both turns in place are short
+  (`core.dock_plan.via_leg`); then `Holding`, which measures anew and plans the approach;
 - `TurningInPlace` (`turning in place`): turn to the goal heading (the rho = 0 case of
   Remarks 1 and 4; it does not move O_b), then `Settling`;
 - `Settling` (`settling`): stand `settle_time`, then reached, or another move;
@@ -23,39 +23,38 @@ moves in steps the wheel odometry measures, carrying the estimate by it:
   point, then holds. With the forks in, the moves are along the axis only: a truck off the
   goal's tolerances there backs out to the staging pose and enters again.
 
-While it stands the wheel swings to where the next step needs it. Plain Python, no ROS.
+While it stands the wheel swings to where the next step needs it. Where the moves go is
+`core.dock_plan`'s. Plain Python, no ROS.
 """
 from __future__ import annotations
 
 import math
 
 from forklift_nav.core.control_laws import DriveCommand, turn_in_place
-from forklift_nav.core.geometry import compose, Pose2D, relative, wrap_angle
-from forklift_nav.core.goal_checker import AXIS_SHARE, GoalVerdict
-from forklift_nav.core.limits import braking_speed, travel_time
+from forklift_nav.core.dock_plan import (
+    entry_verdict,
+    facing,
+    facing_tolerance,
+    inside_along_goal,
+    move_in_pallet,
+    plan_move,
+    straight_on,
+    via_leg,
+)
+from forklift_nav.core.geometry import Pose2D, relative, wrap_angle
+from forklift_nav.core.goal_checker import GoalVerdict
+from forklift_nav.core.limits import braking_speed
 from forklift_nav.core.modes import Mode
-from forklift_nav.core.navigation import FORWARD, navigation_variables, NavigationVariables
+from forklift_nav.core.navigation import FORWARD, navigation_variables
 from forklift_nav.core.phase import Phase, PhaseContext, PoseSample, Step
 
 __all__ = ['Aligning', 'Approaching', 'Entering', 'Holding', 'Repositioning', 'Settling',
            'TurningInPlace']
 
-# The final approach drives straight to the goal point when it is within ON_AXIS of the
-# tolerance from the truck's axis, else first turns in place to face it, until the drive would
-# pass the point within AIM of the tolerance: an arc would turn the truck as it rolls, and the
-# slip of Section 5.1 (0.1 rad whenever it turns) would put O_b centimetres off what the wheels
-# measure. ON_AXIS is half the tolerance, and leaves the other half to the bound of the
-# estimate that decides after the drive: a narrower band sends more trucks into the turn to
-# face the point, a second and more each. A turn aims to a quarter, so that a tight
-# tolerance is confirmed in few fixes. The drive ends within DONE of the point. O_b stands
-# when it moved less than STILL over the last period. The wheel rolls only once its steering
-# command has stood STEER_SETTLE periods at the angle of the move: the PLC's PD follows with a
-# lag, and a wheel not yet across (or not yet straight) moves O_b on a curve, where it slips.
-ON_AXIS = 0.5                # of xy_tolerance
-AIM = 0.25                   # of xy_tolerance
-# A drive along the goal's axis is taken when it ends within AXIS_SHARE of the tolerance by
-# the estimate (`core.goal_checker`).
-FACING = 0.02                # [rad] at most: the turn's speed there, k_theta l FACING, is low
+# The drive ends within DONE of the point. O_b stands when it moved less than STILL over the
+# last period. The wheel rolls only once its steering command has stood STEER_SETTLE periods
+# at the angle of the move: the PLC's PD follows with a lag, and a wheel not yet across (or
+# not yet straight) moves O_b on a curve, where it slips.
 DONE = 5e-4                  # [m]
 STILL = 5e-4                 # [m]
 STEER_SETTLE = 1
@@ -131,7 +130,7 @@ class _Stand(_Docking):
         cfg, estimate, goal = ctx.config, ctx.estimate, ctx.docking_goal
         held, last_call = ctx.estimated_pose, ctx.stand_fixes >= ctx.goal_checker.max_fixes
         if ctx.staging:
-            ready = _entry_verdict(ctx, last_call)
+            ready = entry_verdict(ctx, last_call)
             if ready is not GoalVerdict.OUTSIDE:
                 return None if ready is GoalVerdict.UNDECIDED else Step(None, Mode.ENTERING)
         nav = navigation_variables(held, goal)
@@ -142,9 +141,9 @@ class _Stand(_Docking):
         heading = ctx.goal_checker.heading(abs(wrap_angle(goal.theta - held.theta)),
                                            estimate.bound_theta, last_call)
         if ctx.entered and GoalVerdict.OUTSIDE in (position, heading):
-            return Step(None, _move_in_pallet(ctx, held, heading))
+            return Step(None, move_in_pallet(ctx, held, heading))
         if position is GoalVerdict.OUTSIDE:
-            return Step(None, _plan_move(ctx, held, nav))
+            return Step(None, plan_move(ctx, held, nav))
         if heading is GoalVerdict.INSIDE and position is GoalVerdict.INSIDE:
             return Step(_stand_still(ctx), self._inside())
         if heading is GoalVerdict.OUTSIDE:
@@ -230,18 +229,18 @@ class Aligning(_InPlace):
     def act(self, ctx: PhaseContext) -> Step:
         """Turn on; once there, drive (chained on: the odometry carries the estimate)."""
         plan = ctx.plan
-        target = ctx.docking_goal.theta if plan.along_goal else _facing(ctx)
+        target = ctx.docking_goal.theta if plan.along_goal else facing(ctx)
         done = (0.25 * ctx.goal_checker.yaw_tolerance if plan.along_goal
-                else _facing_tolerance(ctx))
+                else facing_tolerance(ctx))
         if abs(wrap_angle(target - ctx.estimated_pose.theta)) > done:
             return Step(self._turn(ctx, target), self.mode)
         if plan.along_goal and ctx.staging:
-            ready = _entry_verdict(ctx, ctx.stand_fixes >= ctx.goal_checker.max_fixes)
+            ready = entry_verdict(ctx, ctx.stand_fixes >= ctx.goal_checker.max_fixes)
             if ready is GoalVerdict.INSIDE:
                 return Step(None, Mode.ENTERING)
             if ready is GoalVerdict.UNDECIDED:      # the wheel swings straight meanwhile
                 return Step(DriveCommand(0.0, 0.0), self.mode)
-        if plan.along_goal and not _inside_along_goal(ctx):
+        if plan.along_goal and not inside_along_goal(ctx):
             plan.along_goal = False
             return self.act(ctx)
         return Step(None, Mode.APPROACHING)
@@ -270,7 +269,7 @@ class Approaching(_Docking):
 
 
 class Repositioning(Approaching):
-    """`repositioning`: the plan's straight leg along the truck's axis (`_via_leg`)."""
+    """`repositioning`: the plan's leg along the truck's axis (`core.dock_plan.via_leg`)."""
 
     mode = Mode.REPOSITIONING
 
@@ -293,110 +292,6 @@ class Entering(Approaching):
         ctx.plan.direction, ctx.plan.along_goal = FORWARD, True
 
 
-def _entry_verdict(ctx: PhaseContext, last_call: bool) -> GoalVerdict:
-    """Whether the estimate is ready for the entry: on the axis behind the staging pose.
-
-    Its lateral offset from the goal's axis and its heading error within the staging
-    tolerances (`core.entry`), and O_b no further in than the staging pose (within its
-    tolerance): the forks are still outside the pallet.
-    """
-    checker, goal, held = ctx.goal_checker, ctx.entry_goal, ctx.estimated_pose
-    local = relative(goal, held)                    # the truck in the goal's frame
-    if local.x > checker.xy_tolerance - ctx.config.entry_length:
-        return GoalVerdict.OUTSIDE
-    lateral = checker.position(abs(local.y), ctx.estimate.bound_xy, last_call)
-    heading = checker.heading(abs(wrap_angle(goal.theta - held.theta)),
-                              ctx.estimate.bound_theta, last_call)
-    if GoalVerdict.OUTSIDE in (lateral, heading):
-        return GoalVerdict.OUTSIDE
-    if GoalVerdict.UNDECIDED in (lateral, heading):
-        return GoalVerdict.UNDECIDED
-    return GoalVerdict.INSIDE
-
-
-def _move_in_pallet(ctx: PhaseContext, held: Pose2D, heading: GoalVerdict) -> Mode:
-    """With the forks in: along the goal's axis only, or back out to the staging pose.
-
-    A truck off the goal's axis by less than the tolerance, its heading not outside it,
-    moves along the axis onto the goal point; else it backs out along its own axis to the
-    staging pose (no turn in place with the forks in a pallet) and stages again.
-    """
-    local = relative(ctx.docking_goal, held)        # the truck in the goal's frame
-    if heading is not GoalVerdict.OUTSIDE and (
-            abs(local.y) + ctx.estimate.bound_xy <= ctx.goal_checker.xy_tolerance):
-        ctx.plan.direction = FORWARD if local.x < 0.0 else -FORWARD
-        return Mode.APPROACHING
-    ctx.entered = False
-    ctx.stage(True)
-    ctx.plan.direction = -FORWARD
-    return Mode.APPROACHING
-
-
-def _plan_move(ctx: PhaseContext, held: Pose2D, nav: NavigationVariables) -> Mode:
-    """To the goal point: straight, after a turn in place to face it if it is to the side.
-
-    The laws bring the truck near the goal's axis (docs/results.md gives how near): when it is
-    within AXIS_SHARE of the tolerance of that axis, the truck turns to the goal heading first,
-    and if the fixes of the turn confirm it, drives along the axis: the one turn in place it
-    needs anyway is then the only one. Otherwise the turn goes on to face the goal point.
-    """
-    plan, tolerance = ctx.plan, ctx.goal_checker.xy_tolerance
-    plan.via = None
-    local = relative(ctx.docking_goal, held)       # the truck in the goal's frame
-    plan.along_goal = abs(local.y) <= AXIS_SHARE * tolerance       # confirmed by the turn
-    if plan.along_goal:
-        plan.direction = FORWARD if local.x < 0.0 else -FORWARD
-        return Mode.ALIGNING
-    across = nav.rho * math.sin(nav.alpha)         # goal in the body frame of the estimate
-    if abs(across) <= ON_AXIS * tolerance:
-        plan.direction = -FORWARD if abs(nav.alpha) > 0.5 * math.pi else FORWARD
-        return Mode.APPROACHING
-    plan.via = _via_leg(ctx, held)
-    if plan.via is not None:
-        plan.direction = FORWARD if relative(held, plan.via).x > 0.0 else -FORWARD
-        return Mode.REPOSITIONING
-    plan.direction = -FORWARD if abs(nav.alpha) > 0.5 * math.pi else FORWARD
-    return Mode.ALIGNING
-
-
-def _via_leg(ctx: PhaseContext, held: Pose2D) -> Pose2D | None:
-    """Where to drive first along the truck's axis, so that both turns in place are short.
-
-    A goal point beside the truck costs two long turns in place: to face it, then to the goal
-    heading. Driven first along its axis to where the point lies beta = sqrt(|y| / l) off it
-    (y the point's offset from the axis), the truck turns by about beta twice: beta minimises
-    the rolls of the leg and of both turns, 2 sqrt(|y| / (a beta)) + 2 sqrt(l beta / a) with
-    tan(beta) ~ beta. The leg ends within `final_radius` of the point, and is taken when the
-    time it costs (the leg, the stand after it, the longer drive; `limits.travel_time`) is
-    below the turns' time it saves. The wheel's swings are the same either way. None: no leg.
-    """
-    cfg, goal = ctx.config, ctx.docking_goal
-    point = relative(held, Pose2D(goal.x, goal.y, 0.0))     # in the truck's frame
-    x, y = point.x, abs(point.y)
-    if math.hypot(x, y) <= ctx.goal_checker.xy_tolerance:  # no move to come
-        return None
-    reach = min(y / math.tan(math.sqrt(y / cfg.wheelbase)),
-                math.sqrt(max(cfg.final_radius ** 2 - y ** 2, 0.0)))
-    if reach - abs(x) <= ctx.goal_checker.xy_tolerance:     # facing it turns little already
-        return None
-    limits, error = cfg.limits, wrap_angle(goal.theta - held.theta)
-    side = 1.0 if x >= 0.0 else -1.0          # the leg backs away from the point's side
-
-    def turns(bearing: float) -> float:       # to face the point (either end), then to the goal
-        facing = wrap_angle(bearing - math.pi) if abs(bearing) > 0.5 * math.pi else bearing
-        return sum(travel_time(cfg.wheelbase * abs(a), limits.turn_rate_max * cfg.wheelbase,
-                               limits.a_max) for a in (facing, error - facing))
-
-    def drive(distance: float) -> float:
-        return travel_time(distance, cfg.approach_speed, limits.a_max)
-
-    direct = turns(math.atan2(point.y, x)) + drive(math.hypot(x, y))
-    leg = abs(x - side * reach)
-    via = (drive(leg) + cfg.hold_samples * cfg.gains.period
-           + turns(math.atan2(point.y, side * reach)) + drive(math.hypot(reach, y)))
-    return compose(held, Pose2D(x - side * reach, 0.0, 0.0)) if via < direct else None
-
-
 def _stand_still(ctx: PhaseContext) -> DriveCommand:
     """Zero speed; once O_b stands, the wheel is set for the move that will follow.
 
@@ -409,7 +304,7 @@ def _stand_still(ctx: PhaseContext) -> DriveCommand:
     delta = ctx.command.delta
     if ctx.command.v != 0.0 or not ctx.stood or ctx.estimate.pose is None:
         return DriveCommand(0.0, delta)
-    if _straight_on(ctx) or _via_leg(ctx, ctx.estimate.pose) is not None:
+    if straight_on(ctx) or via_leg(ctx, ctx.estimate.pose) is not None:
         ready = 0.0
     else:
         lean = delta if delta != 0.0 else -wrap_angle(ctx.docking_goal.theta
@@ -418,37 +313,6 @@ def _stand_still(ctx: PhaseContext) -> DriveCommand:
     if ready != delta:
         ctx.steered = 0          # the wheel follows the command with a lag (STEER_SETTLE)
     return DriveCommand(0.0, ready)
-
-
-def _straight_on(ctx: PhaseContext) -> bool:
-    """Whether the goal point lies on the estimate's axis, a drive away.
-
-    Staging for a pallet entry, the point is the goal's: the entry is the next drive.
-    """
-    goal = ctx.entry_goal if ctx.staging else ctx.docking_goal
-    local = relative(ctx.estimated_pose, Pose2D(goal.x, goal.y, 0.0))
-    tolerance = ctx.goal_checker.xy_tolerance
-    return abs(local.y) <= ON_AXIS * tolerance and abs(local.x) > tolerance
-
-
-def _inside_along_goal(ctx: PhaseContext) -> bool:
-    """Whether a drive along the goal's axis ends within AXIS_SHARE of the tolerance."""
-    lateral = relative(ctx.docking_goal, ctx.estimated_pose).y
-    return abs(lateral) + ctx.estimate.bound_xy <= AXIS_SHARE * ctx.goal_checker.xy_tolerance
-
-
-def _facing(ctx: PhaseContext) -> float:
-    """The heading that faces the goal point from the estimate (backs onto it backward)."""
-    held, goal = ctx.estimated_pose, ctx.docking_goal
-    bearing = math.atan2(goal.y - held.y, goal.x - held.x)
-    return wrap_angle(bearing + (math.pi if ctx.plan.direction != FORWARD else 0.0))
-
-
-def _facing_tolerance(ctx: PhaseContext) -> float:
-    """[rad] a heading off the goal point by this passes it within AIM of the tolerance."""
-    held, goal = ctx.estimated_pose, ctx.docking_goal
-    rho = math.hypot(goal.x - held.x, goal.y - held.y)
-    return min(FACING, AIM * ctx.goal_checker.xy_tolerance / max(rho, 1e-6))
 
 
 def _steer_first(ctx: PhaseContext, wanted: DriveCommand) -> DriveCommand:
