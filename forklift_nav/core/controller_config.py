@@ -30,6 +30,8 @@ class ControllerConfig:
     sigma_xy: float
     sigma_theta: float
     stamp_jitter: float          # [s] sigma of a fix's stamp against the wheels'
+    wheel_slip: float            # [m/m, rad/m] sigma of the odometry per metre rolled
+    heading_slip: float          # [rad/rad] sigma of the odometry heading per radian turned
     approach_speed: float
     direction_hysteresis: float
     direction_confirm: int
@@ -115,5 +117,7 @@ class ControllerConfig:
                    sigma_xy=float(p['pose_noise.sigma_xy']),
                    sigma_theta=float(p['pose_noise.sigma_theta']),
                    stamp_jitter=float(p['pose_check.stamp_jitter']),
+                   wheel_slip=float(p['pose_check.wheel_slip']),
+                   heading_slip=float(p['pose_check.heading_slip']),
                    direction_confirm=int(p['direction_confirm']),
                    **{name: float(p[name]) for name in floats})

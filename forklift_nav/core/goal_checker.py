@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import enum
 
-from forklift_nav.core.pose_estimate import DRIFT_PER_METRE, fixes_needed, Z_THETA, Z_XY
+from forklift_nav.core.pose_estimate import fixes_needed, Z_THETA, Z_XY
 
 __all__ = ['AXIS_SHARE', 'GoalChecker', 'GoalVerdict']
 
@@ -37,13 +37,14 @@ class GoalChecker:
     """The position and heading verdicts for a goal's tolerances [m], [rad].
 
     `sigma_xy`, `sigma_theta`: the fixes' noise, and `least` the fewest fixes of a stand,
-    which give `max_fixes`.
+    which give `max_fixes`; `wheel_slip` the odometry's drift per metre a move adds.
     """
 
     def __init__(self, xy_tolerance: float, yaw_tolerance: float, sigma_xy: float,
-                 sigma_theta: float, least: int) -> None:
+                 sigma_theta: float, least: int, wheel_slip: float) -> None:
         self.xy_tolerance = xy_tolerance
         self.yaw_tolerance = yaw_tolerance
+        self.wheel_slip = wheel_slip
         self.max_fixes = max(least, fixes_needed(xy_tolerance, sigma_xy, Z_XY),
                              fixes_needed(yaw_tolerance, sigma_theta, Z_THETA))
 
@@ -51,7 +52,7 @@ class GoalChecker:
         """The distance to the goal point [m] with its bound [m]."""
         if error + bound <= self.xy_tolerance:
             return GoalVerdict.INSIDE
-        if last_call or error * (1.0 - Z_XY * DRIFT_PER_METRE) > 2.0 * bound:
+        if last_call or error * (1.0 - Z_XY * self.wheel_slip) > 2.0 * bound:
             return GoalVerdict.OUTSIDE
         return GoalVerdict.UNDECIDED
 

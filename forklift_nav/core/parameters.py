@@ -94,9 +94,10 @@ CONTROLLER = Schema('configuration_controller', (
     Param('pose_check.stamp_jitter', 0.01, 'sigma of a fix stamp against the wheels: the fix '
           'is off by the speed times it', 's', 0.001, 0.1, read_only=True),
     Param('pose_check.wheel_slip', 0.01, 'sigma of the wheel odometry per metre rolled, along '
-          'the truck and in heading', '1/m', 0.002, 0.1, read_only=True),
-    Param('pose_check.heading_slip', 0.01, 'sigma of the odometry heading per radian turned',
-          '', 0.002, 0.1, read_only=True),
+          'the truck and in heading (the pose check and the docking estimate)', '1/m', 0.002,
+          0.1, read_only=True),
+    Param('pose_check.heading_slip', 0.01, 'sigma of the odometry heading per radian turned '
+          '(both alike)', '', 0.002, 0.1, read_only=True),
     Param('pose_check.slip_angle', 0.15, 'largest slip angle at O_b while turning (Section 5.1: '
           '0.1)', 'rad', 0.02, 0.35, read_only=True),
     Param('pose_check.recovery_time', 1.0, 'after a fault, fixes agree this long before the '

@@ -121,13 +121,17 @@ class PhaseContext:
     entered: bool = False         # the forks went in: moves only along the goal's axis
 
     def __post_init__(self) -> None:
-        self.estimate = PoseEstimate(self.config.sigma_xy, self.config.sigma_theta)
+        cfg = self.config
+        self.estimate = PoseEstimate(cfg.sigma_xy, cfg.sigma_theta, cfg.wheel_slip,
+                                     cfg.heading_slip)
         self.reconfigure(self.config)
 
     def reconfigure(self, config: ControllerConfig) -> None:
         """New gains, limits or tolerances."""
         self.config = config
-        self.estimate.sigma_xy, self.estimate.sigma_theta = config.sigma_xy, config.sigma_theta
+        estimate = self.estimate
+        estimate.sigma_xy, estimate.sigma_theta = config.sigma_xy, config.sigma_theta
+        estimate.wheel_slip, estimate.heading_slip = config.wheel_slip, config.heading_slip
         self.stage(self.staging)
 
     def stage(self, staging: bool) -> None:
@@ -137,7 +141,7 @@ class PhaseContext:
         xy, yaw = cfg.staging_tolerances if self.staging else (cfg.xy_tolerance,
                                                                 cfg.yaw_tolerance)
         self.goal_checker = GoalChecker(xy, yaw, cfg.sigma_xy, cfg.sigma_theta,
-                                        cfg.hold_samples)
+                                        cfg.hold_samples, cfg.wheel_slip)
 
     def new_drive(self) -> None:
         """A new goal: nothing of the last drive counts."""

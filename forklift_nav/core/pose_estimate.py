@@ -7,6 +7,12 @@ its moves by the wheel odometry (`core.odometry`), which costs a drift per metre
 radian turned. A fix taken while O_b moves is off by the speed times its stamp's jitter
 against the wheels (`pose_check.stamp_jitter`), and counts with that much more sigma: so the
 estimate is ready when the truck stops.
+
+The odometry's drift and the fixes' timing are the pose check's model (`core.pose_check`:
+`pose_check.wheel_slip`, `heading_slip`, `stamp_jitter`), one set of numbers for both filters.
+They stay two filters: the check judges each fix against an estimate that has not seen it
+(held back `LAG` fixes) and fuses none while a fault lasts, where the docking estimate must
+take each fix at once; and the controller docks in the Monte Carlo without a supervisor.
 `bound_xy` and `bound_theta` say how far the mean may be from the truth: a 2-D position error
 past `Z_XY` sigma, or a heading error past `Z_THETA` sigma, has a probability of 1e-4 (a stand
 looks at its estimate a few times before it decides, and 200 runs must all end inside).
@@ -23,12 +29,9 @@ from forklift_nav.core.geometry import compose, Pose2D, wrap_angle
 
 Z_XY = math.sqrt(2.0 * math.log(1e4))      # 4.29: P(|2-D normal| > Z_XY sigma) = 1e-4
 Z_THETA = 3.89                             # P(|normal| > Z_THETA sigma) = 1e-4
-# 1-sigma error of the wheel odometry: per metre rolled straight (in position and heading: a
-# wheel radius off by 1 %, a little slip), and per radian turned in place (the scrub of the
-# wheel across moves O_b a little; the heading scales with the wheelbase).
-DRIFT_PER_METRE = 0.01       # [m/m, rad/m]
+# 1-sigma error of O_b's position per radian turned in place: the scrub of the wheel across
+# moves O_b a little (the pose check, which never docks, has no need of it).
 SCRUB_PER_RADIAN = 0.0005    # [m/rad]
-TURN_SCALE = 0.01            # [rad/rad]
 # The bound a decision needs is a third of the tolerance: then an estimate within
 # tolerance - bound is inside, and one further than 2 bounds is outside by more than a move
 # would leave (core.controller).
@@ -48,9 +51,12 @@ def supported_tolerance(fixes: int, sigma: float, z: float) -> float:
 class PoseEstimate:
     """`fuse` the fixes of a standing O_b, `carry` the estimate by the odometry of each move."""
 
-    def __init__(self, sigma_xy: float, sigma_theta: float) -> None:
+    def __init__(self, sigma_xy: float, sigma_theta: float, wheel_slip: float,
+                 heading_slip: float) -> None:
         self.sigma_xy = sigma_xy
         self.sigma_theta = sigma_theta
+        self.wheel_slip = wheel_slip          # [m/m, rad/m] per metre rolled, 1 sigma
+        self.heading_slip = heading_slip      # [rad/rad] per radian turned, 1 sigma
         self.reset()
 
     def reset(self) -> None:
@@ -63,14 +69,14 @@ class PoseEstimate:
     @property
     def var_xy(self) -> float:
         """Variance per position axis [m^2]: the fused fixes', then the drift of the moves."""
-        return (self._var_xy + (DRIFT_PER_METRE * self._rolled) ** 2
+        return (self._var_xy + (self.wheel_slip * self._rolled) ** 2
                 + (SCRUB_PER_RADIAN * self._turned) ** 2)
 
     @property
     def var_theta(self) -> float:
         """Variance of the heading [rad^2]."""
-        return (self._var_theta + (DRIFT_PER_METRE * self._rolled) ** 2
-                + (TURN_SCALE * self._turned) ** 2)
+        return (self._var_theta + (self.wheel_slip * self._rolled) ** 2
+                + (self.heading_slip * self._turned) ** 2)
 
     @property
     def bound_xy(self) -> float:

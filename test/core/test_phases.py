@@ -185,5 +185,6 @@ def test_the_progress_checker_gives_a_drive_up_after_its_timeout() -> None:
 ])
 def test_the_goal_checker_decides_by_the_bound(error: float, bound: float, last_call: bool,
                                                verdict: GoalVerdict) -> None:
-    checker = GoalChecker(0.02, 0.01, sigma_xy=0.0058, sigma_theta=0.00058, least=2)
+    checker = GoalChecker(0.02, 0.01, sigma_xy=0.0058, sigma_theta=0.00058, least=2,
+                          wheel_slip=0.01)
     assert checker.position(error, bound, last_call) is verdict
