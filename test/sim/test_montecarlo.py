@@ -4,7 +4,7 @@ The 200 random start/goal pairs of `scripts/reproduce_paper.py`, each truck behi
 `core.supervisor.Supervisor` with the PLC's feedback every 40 ms and the NAV200's noise and
 the slip of Section 5.1 (and, for the pose check, either noise model and the largest slip angle
 it allows for): the checks must raise no fault on these honest drives, and every truck must
-still end within the tolerance (200/200, as without them).
+still end within the tolerance (200/200, as without them), with a pallet entry too.
 """
 from __future__ import annotations
 
@@ -18,16 +18,18 @@ from forklift_nav.sim.scenario import run_scenario
 CHECK_SLIP = node_params('configuration_controller')['pose_check.slip_angle']
 
 
-@pytest.mark.parametrize('noise_model, slip_angle', [
-    ('per-sample', None),           # Section 5.1: 0.1 rad
-    ('bias', None),
-    ('per-sample', CHECK_SLIP),     # the largest slip angle the pose check allows for
+@pytest.mark.parametrize('noise_model, slip_angle, entry_length', [
+    ('per-sample', None, 0.0),           # Section 5.1: 0.1 rad
+    ('bias', None, 0.0),
+    ('per-sample', CHECK_SLIP, 0.0),     # the largest slip angle the pose check allows for
+    ('per-sample', None, 1.2),           # a pallet entry of a fork's length (core.entry)
 ])
 def test_every_supervised_truck_reaches_its_goal_without_a_fault(
-        noise_model: str, slip_angle: float | None) -> None:
+        noise_model: str, slip_angle: float | None, entry_length: float) -> None:
     cases = random_cases(200, seed=2026)
     plant = PlantParams.from_config(**({} if slip_angle is None else {'slip_angle': slip_angle}))
-    result = run_batch(cases, seed=7, supervised=True, noise_model=noise_model, plant=plant)
+    result = run_batch(cases, seed=7, supervised=True, noise_model=noise_model, plant=plant,
+                       entry_length=entry_length)
     assert int(result.faults.sum()) == 0, [i for i, f in enumerate(result.faults) if f]
     assert int(result.within_tolerance.sum()) == 200 and int(result.reached.sum()) == 200
     # The controller reports reached after the true pose has settled within the tolerance.
