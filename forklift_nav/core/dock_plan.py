@@ -109,7 +109,8 @@ def via_leg(ctx: PhaseContext, held: Pose2D) -> Pose2D | None:
     the rolls of the leg and of both turns, 2 sqrt(|y| / (a beta)) + 2 sqrt(l beta / a) with
     tan(beta) ~ beta. The leg ends within `final_radius` of the point, and is taken when the
     time it costs (the leg, the stand after it, the longer drive; `limits.travel_time`) is
-    below the turns' time it saves. The wheel's swings are the same either way. None: no leg.
+    below the turns' time it saves. The wheel's swings are the same either way. Staging for a
+    pallet entry, no leg ends further in than the staging pose. None: no leg.
     """
     cfg, goal = ctx.config, ctx.docking_goal
     point = relative(held, Pose2D(goal.x, goal.y, 0.0))     # in the truck's frame
@@ -131,11 +132,15 @@ def via_leg(ctx: PhaseContext, held: Pose2D) -> Pose2D | None:
     def drive(distance: float) -> float:
         return travel_time(distance, cfg.approach_speed, limits.a_max)
 
+    end = compose(held, Pose2D(x - side * reach, 0.0, 0.0))
+    if ctx.staging and (relative(ctx.entry_goal, end).x
+                        > ctx.goal_checker.xy_tolerance - cfg.entry_length):
+        return None                  # it would take the forks further in than the staging pose
     direct = turns(math.atan2(point.y, x)) + drive(math.hypot(x, y))
     leg = abs(x - side * reach)
     via = (drive(leg) + cfg.hold_samples * cfg.gains.period
            + turns(math.atan2(point.y, side * reach)) + drive(math.hypot(reach, y)))
-    return compose(held, Pose2D(x - side * reach, 0.0, 0.0)) if via < direct else None
+    return end if via < direct else None
 
 
 def straight_on(ctx: PhaseContext) -> bool:

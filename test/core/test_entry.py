@@ -109,3 +109,18 @@ def test_a_restart_in_the_pallet_backs_out_and_enters_again() -> None:
             assert c.mode in (Mode.STARTING, Mode.HOLDING, Mode.APPROACHING)
     assert Mode.APPROACHING in modes                    # backed out
     assert c.mode is Mode.ENTERING and relative(GOAL, pose).x <= -ENTRY + 0.02
+
+
+@pytest.mark.parametrize('start', [(-1.15, 0.1, 0.0), (-1.1, 0.15, 0.0)])
+def test_staging_beside_the_axis_no_move_takes_the_forks_further_in(
+        start: tuple[float, float, float]) -> None:
+    """Just in front of the staging pose and off the axis: no leg towards the pallet."""
+    c = ConfigurationController(ControllerConfig.from_params(PARAMS, entry_length=ENTRY))
+    c.set_goal(GOAL)
+    pose = Pose2D(*start)
+    for _ in range(300):
+        pose = drive(c, pose)
+        if c.mode is Mode.ENTERING:
+            break
+        assert relative(GOAL, pose).x <= start[0] + 0.002, c.mode      # never further in
+    assert c.mode is Mode.ENTERING
