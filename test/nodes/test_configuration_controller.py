@@ -80,6 +80,7 @@ class Rig(RosTestNode):
         self.feedback = True
         node.create_timer(0.05, self._publish_feedback)
         self._fix: Pose2D | None = None           # the pose of the NAV200's next scan
+        self.posed = False                        # a pose was sent
         self._fix_sent: PoseStamped | None = None
         node.create_timer(T, self._on_scan)
         self.cancel = node.create_client(Trigger, f'{self.ns}/configuration_controller/cancel')
@@ -133,6 +134,7 @@ class Rig(RosTestNode):
         self.sent = self.wheels(), self.stamp_ns
         self._publish_feedback()
         self.pose_pub.publish(msg)
+        self.posed = True
         return msg
 
     def _on_scan(self) -> None:
@@ -176,8 +178,11 @@ class Rig(RosTestNode):
         The truck is carried there (its wheel does not turn) and `~/accept_pose` re-localises
         it. The poses pause until the controller reports them stale (`pose_timeout`), so that
         the fixes always have to agree for `pose_check.recovery_time` again, however slow the
-        machine.
+        machine. A controller that has heard no pose yet (this test run alone) first gets one
+        where the truck stands: without a goal, only a pose heard can go stale.
         """
+        if not self.posed:
+            self.scan(Pose2D(self.x, 0.0, 0.0))
         self.start_x += -3.0 - self.x
         self.x = -3.0
         self.sent = self.wheels(), self.stamp_ns
