@@ -217,8 +217,8 @@ def docking_targets(cases: int, batches: dict[tuple[str, str], BatchResult],
 def docking_speed_lines(cases: int, figures: Path) -> list[str]:
     """The controller v3 figures (`sim.docking_speed`), each with its target; the entry plot."""
     seed = 22
-    r = docking_speed.measure(cases, seed)
     entry = docking_speed.entry_batch(docking_speed.cases(cases, seed), seed)
+    r = docking_speed.measure(cases, seed, entry)
     save(entry_figure(entry, docking_speed.ENTRY_LENGTH, PARAMS['xy_tolerance']),
          figures / 'pallet_entry.png')
     n, ratio = r['cases'], r['tight_median_time_to_reached'] / r['median_time_to_reached']

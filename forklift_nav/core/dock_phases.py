@@ -289,7 +289,7 @@ class Entering(Approaching):
         """The goal itself is docked on now, with its own tolerances."""
         ctx.stage(False)
         ctx.entered = True
-        ctx.plan.direction, ctx.plan.along_goal = FORWARD, True
+        ctx.plan.direction = FORWARD
 
 
 def _stand_still(ctx: PhaseContext) -> DriveCommand:

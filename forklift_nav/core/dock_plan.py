@@ -67,8 +67,7 @@ def move_in_pallet(ctx: PhaseContext, held: Pose2D, heading: GoalVerdict) -> Mod
             abs(local.y) + ctx.estimate.bound_xy <= ctx.goal_checker.xy_tolerance):
         ctx.plan.direction = FORWARD if local.x < 0.0 else -FORWARD
         return Mode.APPROACHING
-    ctx.entered = False
-    ctx.stage(True)
+    ctx.restage()
     ctx.plan.direction = -FORWARD
     return Mode.APPROACHING
 
@@ -89,14 +88,13 @@ def plan_move(ctx: PhaseContext, held: Pose2D, nav: NavigationVariables) -> Mode
         plan.direction = FORWARD if local.x < 0.0 else -FORWARD
         return Mode.ALIGNING
     across = nav.rho * math.sin(nav.alpha)         # goal in the body frame of the estimate
+    plan.direction = -FORWARD if abs(nav.alpha) > 0.5 * math.pi else FORWARD
     if abs(across) <= ON_AXIS * tolerance:
-        plan.direction = -FORWARD if abs(nav.alpha) > 0.5 * math.pi else FORWARD
         return Mode.APPROACHING
     plan.via = via_leg(ctx, held)
     if plan.via is not None:
         plan.direction = FORWARD if relative(held, plan.via).x > 0.0 else -FORWARD
         return Mode.REPOSITIONING
-    plan.direction = -FORWARD if abs(nav.alpha) > 0.5 * math.pi else FORWARD
     return Mode.ALIGNING
 
 

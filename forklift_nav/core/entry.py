@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 
-from forklift_nav.core.geometry import Pose2D
+from forklift_nav.core.geometry import compose, Pose2D
 from forklift_nav.core.goal_checker import AXIS_SHARE
 
 __all__ = ['HEADING_SHARE', 'staging_pose', 'staging_tolerances']
@@ -26,8 +26,7 @@ HEADING_SHARE = 0.25         # of yaw_tolerance
 
 def staging_pose(goal: Pose2D, entry_length: float) -> Pose2D:
     """S: `entry_length` behind `goal` on its axis, with its heading."""
-    return Pose2D(goal.x - entry_length * math.cos(goal.theta),
-                  goal.y - entry_length * math.sin(goal.theta), goal.theta)
+    return compose(goal, Pose2D(-entry_length, 0.0, 0.0))
 
 
 def staging_tolerances(xy_tolerance: float, yaw_tolerance: float,

@@ -154,18 +154,17 @@ class PhaseContext:
         self.stage(True)
 
     @property
-    def docking_goal(self) -> Pose2D:
-        """The pose docked on now (the staging pose while staging); only while a goal is set."""
-        if self.goal is None:
-            raise RuntimeError('a phase stepped without a goal')
-        return staging_pose(self.goal, self.config.entry_length) if self.staging else self.goal
-
-    @property
     def entry_goal(self) -> Pose2D:
-        """The goal the pallet entry drives to."""
+        """The goal itself, the one a pallet entry drives to; only while a goal is set."""
         if self.goal is None:
             raise RuntimeError('a phase stepped without a goal')
         return self.goal
+
+    @property
+    def docking_goal(self) -> Pose2D:
+        """The pose docked on now: the staging pose while staging, else the goal."""
+        goal = self.entry_goal
+        return staging_pose(goal, self.config.entry_length) if self.staging else goal
 
     @property
     def estimated_pose(self) -> Pose2D:

@@ -84,8 +84,11 @@ def _count(times: np.ndarray) -> int:
     return int(np.count_nonzero(~np.isnan(times)))
 
 
-def measure(n: int, seed: int) -> dict[str, Any]:
-    """Every figure, as a dict that `json.dumps` takes."""
+def measure(n: int, seed: int, entry: BatchResult | None = None) -> dict[str, Any]:
+    """Every figure, as a dict that `json.dumps` takes.
+
+    `entry`: `entry_batch` of the same pairs and seed, if the caller has run it already.
+    """
     params = CONTROLLER.resolve()
     v_max, a_max, wheelbase, rate_max, xy_tol, yaw_tol = (
         float(params[name]) for name in ('limits.v_max', 'limits.a_max', 'truck.wheelbase',
@@ -97,7 +100,7 @@ def measure(n: int, seed: int) -> dict[str, Any]:
     graceful = run_batch(drawn, law='graceful', seed=seed)
     docking = run_batch(drawn, law='docking', seed=seed)
     tight = run_batch(drawn, law='robust', seed=seed, **TIGHT)
-    entry = entry_batch(drawn, seed)
+    entry = entry_batch(drawn, seed) if entry is None else entry
     t_ours, t_graceful = ours.time_to_within_tolerance, graceful.time_to_within_tolerance
     common = ~np.isnan(t_ours) & ~np.isnan(t_graceful)
     over_bound = t_ours[~np.isnan(t_ours)] / bounds[~np.isnan(t_ours)]
